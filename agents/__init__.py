@@ -1,0 +1,1 @@
+"""Agents of mjnav: they see observations (TensorDicts), never the simulator."""

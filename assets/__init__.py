@@ -1,0 +1,1 @@
+"""Hand-written MJCF assets shipped with mjnav (see ``mjcf/``)."""

@@ -1,0 +1,1 @@
+"""Evaluation: metrics (pure functions of episode records), episode sets, the bench runner."""

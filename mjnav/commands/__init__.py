@@ -1,0 +1,1 @@
+"""Subcommands of the mjnav CLI, one module each."""

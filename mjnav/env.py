@@ -1,0 +1,50 @@
+"""Environment factories."""
+
+from __future__ import annotations
+
+from typing import Any, Sequence
+
+from mjnav.errors import MjnavError
+from mjnav.tiers import TierSpec, get_tier
+
+
+def check_seed(seed: Any, what: str = "seed") -> int:
+    """Return ``seed`` as an int, or raise MjnavError for anything but a non-negative integer."""
+    if isinstance(seed, bool) or not isinstance(seed, int):
+        try:
+            import numpy as np
+            if isinstance(seed, np.integer):
+                seed = int(seed)
+            else:
+                raise TypeError
+        except TypeError:
+            raise MjnavError(f"{what} must be a non-negative integer, got {seed!r}") from None
+    if seed < 0 or seed >= 2**32:
+        raise MjnavError(f"{what} must be in [0, 2**32), got {seed}")
+    return seed
+
+
+def make_env(tier: "str | TierSpec" = "medium", seed: int = 0,
+             world_seeds: Sequence[int] | None = None, **overrides: Any):
+    """A dm_env-API composer ``Environment`` for one tier.
+
+    Args:
+      tier: "low", "medium" or "high" (or a ``TierSpec``).
+      seed: seeds the environment's random state, which draws each reset's world
+        seed; the same seed and actions give the same episodes, bit for bit.
+      world_seeds: optional fixed world seeds, used in order by successive resets
+        (the held-out evaluation sets use this).
+      **overrides: TierSpec fields to change, e.g. ``n_moving=0`` or
+        ``lidar={"beams": 36}``. Unknown names raise an error listing the valid ones.
+    """
+    from dm_control import composer
+
+    from mjnav.tasks.navigation import Navigate
+
+    spec = get_tier(tier, **overrides)
+    seed = check_seed(seed)
+    if world_seeds is not None:
+        world_seeds = [check_seed(s, "world seed") for s in world_seeds]
+    task = Navigate(spec, world_seeds=world_seeds)
+    return composer.Environment(task, random_state=seed, strip_singleton_obs_buffer_dim=True,
+                                recompile_mjcf_every_episode=False, raise_exception_on_physics_error=False)

@@ -1,0 +1,44 @@
+"""LiDAR scan processing: raw rangefinder readings to the paper's scan and sectors."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from mjnav.tiers import LidarSpec
+
+N_SECTORS = 8
+"""The paper's state has eight LiDAR distances (Sec. 3)."""
+
+
+class ScanProcessor:
+    """Turns raw rangefinder readings into a quantised scan and 8 sector minima.
+
+    Sector k covers bearings [45k - 22.5, 45k + 22.5) degrees counter-clockwise
+    from straight ahead: sector 0 is ahead, 2 left, 4 behind, 6 right.
+    """
+
+    def __init__(self, spec: LidarSpec):
+        self.spec = spec
+        angles = np.arange(spec.beams) * (2 * math.pi / spec.beams)
+        width = 2 * math.pi / N_SECTORS
+        sector = np.floor(np.mod(angles + width / 2, 2 * math.pi) / width).astype(int)
+        self._order = np.argsort(sector, kind="stable")
+        self._starts = np.searchsorted(sector[self._order], np.arange(N_SECTORS))
+
+    def scan(self, raw: np.ndarray, rng: np.random.Generator | None) -> np.ndarray:
+        """Range per beam in m: misses (-1) read max_range, noise and dropout applied
+        when enabled, then rounded to the quantum and clipped to [0, max_range]."""
+        spec = self.spec
+        ranges = np.where(raw < 0, spec.max_range, raw)
+        if spec.noise_std > 0:
+            ranges = ranges + rng.normal(0.0, spec.noise_std, ranges.shape)
+        if spec.dropout > 0:
+            ranges = np.where(rng.random(ranges.shape) < spec.dropout, spec.max_range, ranges)
+        ranges = np.round(ranges / spec.quantum) * spec.quantum
+        return np.clip(ranges, 0.0, spec.max_range).astype(np.float32)
+
+    def sector_minima(self, scan: np.ndarray) -> np.ndarray:
+        """Minimum range per sector, in m."""
+        return np.minimum.reduceat(scan[self._order], self._starts)

@@ -1,0 +1,282 @@
+"""Frozen tier specifications: every number that defines a benchmark world.
+
+A tier is data, not a subclass. Each published tier carries a version string;
+a published version is never changed in place (bump it instead), because the
+held-out evaluation sets fingerprint the worlds these numbers generate.
+
+Numbers taken from the paper (``shared/reference/paper.txt``) cite it; the rest
+are mjnav's own choices and say so.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from typing import Any, Mapping
+
+from mjnav.errors import MjnavError
+
+
+@dataclass(frozen=True)
+class RobotSpec:
+    """Differential-drive robot geometry and limits."""
+
+    wheel_radius: float = 0.08
+    """Wheel radius in m (paper Sec. 3)."""
+    wheelbase: float = 0.42
+    """Distance between the two drive wheels in m (paper Sec. 3)."""
+    max_linear_speed: float = 1.2
+    """|v| limit in m/s (paper Sec. 3)."""
+    max_angular_speed: float = 1.5
+    """|w| limit in rad/s (paper Sec. 3)."""
+    footprint_radius: float = 0.3
+    """Radius (m) the planners inflate obstacles by: half the 0.46 m track plus margin
+    (mjnav choice)."""
+
+
+@dataclass(frozen=True)
+class ActionSpec:
+    """The paper's four discrete actions as body twists (v m/s, w rad/s), Sec. 3."""
+
+    forward_speed: float = 1.0
+    """Action 0: forward at 1.0 m/s (paper Sec. 3)."""
+    turn_rate: float = 1.2
+    """Actions 1/2: turn left/right at +/-1.2 rad/s (paper Sec. 3)."""
+
+    def twists(self) -> tuple[tuple[float, float], ...]:
+        """(v, w) per action index: 0 forward, 1 left, 2 right, 3 stop."""
+        return (
+            (self.forward_speed, 0.0),
+            (0.0, self.turn_rate),
+            (0.0, -self.turn_rate),
+            (0.0, 0.0),
+        )
+
+
+@dataclass(frozen=True)
+class RewardSpec:
+    """Reward terms of paper Eq. 1; the reward is their sum."""
+
+    goal: float = 100.0
+    """Reaching the goal (paper Sec. 3)."""
+    collision: float = -120.0
+    """Touching an obstacle or wall (paper Sec. 3)."""
+    time: float = -0.5
+    """Every step (paper Sec. 3)."""
+    progress: float = 2.0
+    """A step that reduced the goal distance (paper Sec. 3)."""
+    progress_epsilon: float = 1e-3
+    """Minimum distance reduction (m) that counts as progress, so that resting jitter
+    does not (mjnav choice)."""
+    turn_reversal: float = -10.0
+    """A turn that reverses the previous step's turn (paper Sec. 3: 'repeating turning')."""
+    tipover: float = -120.0
+    """Rolling or pitching past the limit; the paper is silent, mjnav charges a
+    collision's penalty so tipping is never cheaper than crashing (mjnav choice)."""
+
+
+@dataclass(frozen=True)
+class LidarSpec:
+    """Planar 360-degree LiDAR built from MuJoCo rangefinders."""
+
+    beams: int = 360
+    """Number of beams, evenly spaced counter-clockwise from straight ahead."""
+    max_range: float = 6.0
+    """Range in m; 'no hit' reads as this value (paper Sec. 3)."""
+    quantum: float = 0.05
+    """Readings are rounded to multiples of this, in m (paper Sec. 3)."""
+    mount_height: float = 0.22
+    """Height of the scan plane above the chassis origin (axle), in m. With the axle
+    at 0.08 m the plane sits 0.30 m above flat ground (mjnav choice)."""
+    noise_std: float = 0.0
+    """Gaussian range noise in m, off by default; seeded per episode."""
+    dropout: float = 0.0
+    """Probability that a beam reads max_range, off by default; seeded per episode."""
+    sees_terrain: bool = False
+    """Whether beams hit the terrain heightfield. Off by default: ground returns are
+    removed (see README, 'LiDAR'), which also avoids MuJoCo's ~110 us per-ray
+    heightfield test (FACTS.md)."""
+
+
+@dataclass(frozen=True)
+class TierSpec:
+    """One complexity tier. Every field is overridable through ``make_env``."""
+
+    name: str
+    version: str
+    terrain_amplitude: float
+    """Peak-to-trough height of the rolling terrain, m."""
+    terrain_bumps: int
+    """Number of Gaussian hills/hollows summed into the terrain."""
+    terrain_bump_scale: tuple[float, float]
+    """Range of the hills' standard deviation, m."""
+    n_static: int
+    """Static obstacles (boxes and cylinders); paper medium setting: about 15 (Sec. 3)."""
+    static_size: tuple[float, float]
+    """Range of static obstacle half-extent / radius, m."""
+    n_moving: int
+    """Moving (mocap) obstacles; paper medium setting: about 10 (Sec. 3)."""
+    moving_speed: tuple[float, float]
+    """Speed range of moving obstacles, m/s; paper: 0.2-0.8 (Sec. 3)."""
+    moving_radius: tuple[float, float]
+    """Radius range of the moving cylinders, m."""
+    n_debris_patches: int
+    """Debris-filled areas (paper Sec. 3: 'debris-filled areas')."""
+    rocks_per_patch: int
+    """Rocks in each debris patch."""
+    rock_size: tuple[float, float]
+    """Rock radius range, m; the 0.08 m wheels drive over them."""
+    n_passages: int
+    """Walls with one gap (paper Sec. 3: 'small roads')."""
+    n_chicanes: int
+    """Pairs of offset gap-walls that force an S-bend (paper Sec. 3: 'winding path')."""
+    passage_gap: float
+    """Gap width, m: a little wider than the 0.46 m robot."""
+    goal_distance: tuple[float, float] = (8.0, 18.0)
+    """Euclidean start-goal distance range, m (paper Sec. 3)."""
+    arena_size: float = 20.0
+    """Side of the square arena, m (paper Sec. 3, Table 1)."""
+    map_cell: float = 0.1
+    """Cell size of the static map and heightfield, m."""
+    max_steps: int = 500
+    """Episode step limit (paper Table 1)."""
+    control_dt: float = 0.1
+    """Control period, s."""
+    physics_dt: float = 0.01
+    """Physics timestep, s (see README, 'Physics')."""
+    goal_radius: float = 0.3
+    """Success when the chassis centre is within this planar distance of the goal, m."""
+    tip_limit_deg: float = 60.0
+    """Roll or pitch beyond this ends the episode, degrees."""
+    robot: RobotSpec = field(default_factory=RobotSpec)
+    actions: ActionSpec = field(default_factory=ActionSpec)
+    reward: RewardSpec = field(default_factory=RewardSpec)
+    lidar: LidarSpec = field(default_factory=LidarSpec)
+
+    @property
+    def n_substeps(self) -> int:
+        """Physics steps per control step."""
+        return int(round(self.control_dt / self.physics_dt))
+
+    @property
+    def tip_limit(self) -> float:
+        """Tip limit in radians."""
+        return math.radians(self.tip_limit_deg)
+
+    @property
+    def arena_half(self) -> float:
+        """Half the arena side, m."""
+        return self.arena_size / 2.0
+
+    @property
+    def id(self) -> str:
+        """Versioned id, e.g. ``medium-v1``."""
+        return f"{self.name}-{self.version}"
+
+    def validate(self) -> "TierSpec":
+        """Raise MjnavError on values that cannot build a world."""
+        checks = [
+            (self.terrain_amplitude >= 0, "terrain_amplitude must be >= 0"),
+            (self.n_static >= 0 and self.n_moving >= 0, "obstacle counts must be >= 0"),
+            (self.n_debris_patches >= 0 and self.rocks_per_patch >= 0, "debris counts must be >= 0"),
+            (self.n_passages >= 0 and self.n_chicanes >= 0, "passage counts must be >= 0"),
+            (self.passage_gap > 2 * self.robot.footprint_radius,
+             f"passage_gap must exceed the inflated robot width {2 * self.robot.footprint_radius} m"),
+            (0 < self.goal_distance[0] <= self.goal_distance[1], "goal_distance must be (min, max) with 0 < min <= max"),
+            (self.max_steps > 0, "max_steps must be > 0"),
+            (0 < self.physics_dt <= self.control_dt, "need 0 < physics_dt <= control_dt"),
+            (abs(self.n_substeps * self.physics_dt - self.control_dt) < 1e-9,
+             "control_dt must be a whole multiple of physics_dt"),
+            (self.lidar.beams >= 8, "lidar.beams must be at least 8 (one per sector)"),
+            (self.lidar.max_range > 0 and self.lidar.quantum > 0, "lidar range and quantum must be > 0"),
+            (0 <= self.lidar.dropout < 1 and self.lidar.noise_std >= 0, "lidar noise_std >= 0 and 0 <= dropout < 1"),
+            (self.moving_speed[0] <= self.moving_speed[1], "moving_speed must be (min, max)"),
+        ]
+        for ok, message in checks:
+            if not ok:
+                raise MjnavError(f"invalid tier spec {self.name!r}: {message}")
+        return self
+
+
+TIERS: Mapping[str, TierSpec] = {
+    # Milder than the paper's setting: gentle terrain, fewer and slower-moving obstacles.
+    "low": TierSpec(
+        name="low", version="v1",
+        terrain_amplitude=0.06, terrain_bumps=10, terrain_bump_scale=(1.5, 3.0),
+        n_static=8, static_size=(0.2, 0.45),
+        n_moving=5, moving_speed=(0.2, 0.8), moving_radius=(0.2, 0.3),
+        n_debris_patches=1, rocks_per_patch=10, rock_size=(0.02, 0.035),
+        n_passages=1, n_chicanes=0, passage_gap=0.9,
+    ),
+    # The paper's Table 2 setting: 15 static and 10 moving obstacles at 0.2-0.8 m/s (Sec. 3).
+    "medium": TierSpec(
+        name="medium", version="v1",
+        terrain_amplitude=0.12, terrain_bumps=16, terrain_bump_scale=(1.0, 2.5),
+        n_static=15, static_size=(0.2, 0.5),
+        n_moving=10, moving_speed=(0.2, 0.8), moving_radius=(0.2, 0.3),
+        n_debris_patches=2, rocks_per_patch=12, rock_size=(0.02, 0.04),
+        n_passages=2, n_chicanes=1, passage_gap=0.85,
+    ),
+    # Harsher: rougher terrain, more debris, more passages and obstacles.
+    "high": TierSpec(
+        name="high", version="v1",
+        terrain_amplitude=0.18, terrain_bumps=24, terrain_bump_scale=(0.8, 2.0),
+        n_static=20, static_size=(0.25, 0.55),
+        n_moving=14, moving_speed=(0.2, 0.8), moving_radius=(0.2, 0.3),
+        n_debris_patches=4, rocks_per_patch=14, rock_size=(0.02, 0.045),
+        n_passages=3, n_chicanes=2, passage_gap=0.8,
+    ),
+}
+
+
+def _override_field(value: Any, field_name: str, new: Any) -> Any:
+    current = getattr(value, field_name)
+    if dataclasses.is_dataclass(current) and isinstance(new, Mapping):
+        return apply_overrides(current, new)
+    if isinstance(current, tuple) and not isinstance(new, (tuple, list)):
+        raise MjnavError(f"override {field_name!r} needs a pair (min, max), got {new!r}")
+    if isinstance(current, tuple):
+        new = tuple(new)
+    elif isinstance(current, bool):
+        if not isinstance(new, bool):
+            raise MjnavError(f"override {field_name!r} needs true/false, got {new!r}")
+    elif isinstance(current, (int, float)) and not isinstance(new, bool):
+        if not isinstance(new, (int, float)):
+            raise MjnavError(f"override {field_name!r} needs a number, got {new!r}")
+        if isinstance(current, int) and not isinstance(current, bool):
+            if float(new) != int(new):
+                raise MjnavError(f"override {field_name!r} needs an integer, got {new!r}")
+            new = int(new)
+        else:
+            new = float(new)
+    return new
+
+
+def apply_overrides(spec: Any, overrides: Mapping[str, Any]) -> Any:
+    """Return a copy of a spec dataclass with ``overrides`` applied.
+
+    Nested specs take dicts (``lidar={"beams": 36}``). Unknown names raise an
+    MjnavError that lists the valid ones.
+    """
+    valid = {f.name for f in dataclasses.fields(spec)} - {"name"}
+    changes = {}
+    for key, new in overrides.items():
+        if key not in valid:
+            raise MjnavError(
+                f"unknown override {key!r} for {type(spec).__name__}; valid: {', '.join(sorted(valid))}")
+        changes[key] = _override_field(spec, key, new)
+    return dataclasses.replace(spec, **changes)
+
+
+def get_tier(tier: "str | TierSpec", **overrides: Any) -> TierSpec:
+    """Look up a tier by name (or take a spec) and apply overrides, validated."""
+    if isinstance(tier, TierSpec):
+        spec = tier
+    else:
+        if tier not in TIERS:
+            raise MjnavError(f"unknown tier {tier!r}; valid tiers: {', '.join(TIERS)}")
+        spec = TIERS[tier]
+    if overrides:
+        spec = apply_overrides(spec, overrides)
+    return spec.validate()

@@ -1,0 +1,330 @@
+"""World generation: a pure function of (tier spec, world seed).
+
+``generate_world(spec, seed)`` returns everything that differs between episodes:
+terrain heights, static obstacles, passage walls, debris rocks, moving-obstacle
+trajectories, start and goal, and the static map planners use. It touches no
+simulator state; the task writes the result into the compiled model.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from mjnav.errors import MjnavError
+from mjnav.planning import StaticMap, build_static_map, distance_field, shortest_path_length
+from mjnav.tiers import TierSpec
+
+WALL_THICKNESS = 0.15
+"""Half-thickness is half this; arena walls and passage walls alike, m."""
+OBSTACLE_HALF_HEIGHT = 0.5
+"""Static and moving obstacles are 1.0 m tall: above the LiDAR plane."""
+ROCK_LIBRARY_SIZE = 8
+"""Distinct rock meshes per tier model; rock slots cycle through them."""
+SPAWN_CLEARANCE = 0.6
+"""Start and goal keep this much clearance from static obstacles, m."""
+MOVER_START_CLEARANCE = 1.5
+"""Moving obstacles start at least this far from the start and the goal, m."""
+
+
+@dataclass(frozen=True)
+class MoverPath:
+    """One moving obstacle: a closed or back-and-forth polyline traversed at constant speed."""
+
+    kind: str  # "shuttle", "loop" or "tour"
+    waypoints: np.ndarray  # (K, 2); for loops a sampled circle
+    speed: float
+    radius: float
+    phase: float  # initial arc-length offset, m
+
+    def positions(self, times: np.ndarray) -> np.ndarray:
+        """(len(times), 2) planar positions at the given times (s)."""
+        pts = self.waypoints
+        if self.kind != "shuttle":
+            pts = np.concatenate([pts, pts[:1]])
+        seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+        cum = np.concatenate([[0.0], np.cumsum(seg)])
+        total = cum[-1]
+        s = self.phase + self.speed * np.asarray(times)
+        if self.kind == "shuttle":
+            s = np.mod(s, 2 * total)
+            s = np.where(s > total, 2 * total - s, s)
+        else:
+            s = np.mod(s, total)
+        x = np.interp(s, cum, pts[:, 0])
+        y = np.interp(s, cum, pts[:, 1])
+        return np.stack([x, y], axis=-1)
+
+
+@dataclass(frozen=True)
+class World:
+    """Everything that defines one episode's world."""
+
+    spec: TierSpec
+    seed: int
+    heights: np.ndarray  # (N+1, N+1) terrain heights in m, row along +y
+    boxes: np.ndarray  # (B, 5): x, y, yaw, half_x, half_y of static boxes then passage walls
+    n_static_boxes: int
+    cylinders: np.ndarray  # (C, 3): x, y, radius
+    rocks: np.ndarray  # (R, 7): x, y, z, quaternion (w, x, y, z)
+    movers: tuple[MoverPath, ...]
+    start: np.ndarray  # (x, y, yaw)
+    goal: np.ndarray  # (x, y)
+    static_map: StaticMap
+    shortest_path_length: float  # L for SPL, m
+
+    def terrain_height(self, xy) -> np.ndarray:
+        """Bilinear terrain height (m) at world points (..., 2)."""
+        return terrain_height(self.heights, self.spec, xy)
+
+    def mover_trajectories(self, n_samples: int, dt: float) -> np.ndarray:
+        """(n_samples, n_movers, 3) mocap positions at t = k * dt."""
+        t = np.arange(n_samples) * dt
+        out = np.zeros((n_samples, len(self.movers), 3))
+        for i, mover in enumerate(self.movers):
+            xy = mover.positions(t)
+            out[:, i, :2] = xy
+            out[:, i, 2] = self.terrain_height(xy) + OBSTACLE_HALF_HEIGHT
+        return out
+
+    def fingerprint(self) -> str:
+        """SHA-256 over every array that defines the world (terrain, obstacles, paths, start, goal)."""
+        h = hashlib.sha256()
+        h.update(self.spec.id.encode())
+        for arr in (self.heights, self.boxes, self.cylinders, self.rocks, self.start, self.goal):
+            h.update(np.ascontiguousarray(arr, dtype=np.float64).tobytes())
+        for m in self.movers:
+            h.update(m.kind.encode())
+            h.update(np.ascontiguousarray(m.waypoints, dtype=np.float64).tobytes())
+            h.update(np.array([m.speed, m.radius, m.phase], dtype=np.float64).tobytes())
+        return h.hexdigest()
+
+
+def terrain_height(heights: np.ndarray, spec: TierSpec, xy) -> np.ndarray:
+    """Bilinear interpolation of a height grid spanning the arena."""
+    xy = np.asarray(xy, float)
+    n = heights.shape[0] - 1
+    u = np.clip((xy[..., 0] + spec.arena_half) / spec.arena_size * n, 0, n - 1e-9)
+    v = np.clip((xy[..., 1] + spec.arena_half) / spec.arena_size * n, 0, n - 1e-9)
+    j, i = np.floor(u).astype(int), np.floor(v).astype(int)
+    fu, fv = u - j, v - i
+    h00, h01 = heights[i, j], heights[i, j + 1]
+    h10, h11 = heights[i + 1, j], heights[i + 1, j + 1]
+    return (h00 * (1 - fu) + h01 * fu) * (1 - fv) + (h10 * (1 - fu) + h11 * fu) * fv
+
+
+def _terrain(spec: TierSpec, rng: np.random.Generator) -> np.ndarray:
+    n = int(round(spec.arena_size / spec.map_cell)) + 1
+    coords = np.linspace(-spec.arena_half, spec.arena_half, n)
+    gx, gy = np.meshgrid(coords, coords)
+    z = np.zeros((n, n))
+    for _ in range(spec.terrain_bumps):
+        cx, cy = rng.uniform(-spec.arena_half, spec.arena_half, 2)
+        sigma = rng.uniform(*spec.terrain_bump_scale)
+        sign = rng.choice([-1.0, 1.0])
+        z += sign * np.exp(-((gx - cx) ** 2 + (gy - cy) ** 2) / (2 * sigma ** 2))
+    # A long-wavelength roll on top of the hills.
+    kx, ky = rng.uniform(0.15, 0.4, 2)
+    px, py = rng.uniform(0, 2 * np.pi, 2)
+    z += 0.5 * np.sin(kx * gx + px) * np.sin(ky * gy + py)
+    span = z.max() - z.min()
+    if spec.terrain_amplitude == 0 or span == 0:
+        return np.zeros((n, n))
+    return (z - z.min()) / span * spec.terrain_amplitude
+
+
+def _rot_free(rng, spec, margin):
+    return rng.uniform(-spec.arena_half + margin, spec.arena_half - margin, 2)
+
+
+def _static_obstacles(spec: TierSpec, rng: np.random.Generator):
+    """Static boxes/cylinders and passage walls, rejection-sampled apart."""
+    placed = []  # (x, y, bounding radius) of everything placed so far
+    boxes, cylinders = [], []
+
+    def clear(x, y, r, gap):
+        return all(math.hypot(x - px, y - py) >= r + pr + gap for px, py, pr in placed)
+
+    # Passage walls first: they are long and hardest to fit.
+    walls = []
+    for kind, count in (("passage", spec.n_passages), ("chicane", spec.n_chicanes)):
+        for _ in range(count):
+            for _attempt in range(200):
+                length = rng.uniform(3.5, 6.0)
+                yaw = rng.choice([0.0, np.pi / 2]) + rng.uniform(-0.3, 0.3)
+                cx, cy = _rot_free(rng, spec, length / 2 + 1.0)
+                span = 1.6 if kind == "chicane" else 0.0
+                if not clear(cx, cy, length / 2 + span / 2, 0.6):
+                    continue
+                c, s = math.cos(yaw), math.sin(yaw)
+                normal = np.array([-s, c])
+                axis = np.array([c, s])
+                offsets = [0.0] if kind == "passage" else [-span / 2, span / 2]
+                gap_at = rng.uniform(-length / 2 + 0.8, length / 2 - 0.8)
+                for k, off in enumerate(offsets):
+                    # Chicane walls put their gaps at opposite ends: an S-bend.
+                    g = gap_at if k == 0 else -gap_at
+                    if kind == "chicane":
+                        g = (length / 2 - 0.8) * (1 if k == 0 else -1)
+                    centre = np.array([cx, cy]) + off * normal
+                    lo, hi = -length / 2, length / 2
+                    left = (lo, g - spec.passage_gap / 2)
+                    right = (g + spec.passage_gap / 2, hi)
+                    for a, b in (left, right):
+                        if b - a < 0.05:
+                            continue
+                        mid = centre + axis * (a + b) / 2
+                        walls.append((mid[0], mid[1], yaw, (b - a) / 2, WALL_THICKNESS / 2))
+                placed.append((cx, cy, length / 2 + span / 2))
+                break
+            else:
+                raise MjnavError(f"could not place {kind} walls for tier {spec.name!r}; reduce their count")
+
+    lo_size, hi_size = spec.static_size
+    for i in range(spec.n_static):
+        for _attempt in range(500):
+            x, y = _rot_free(rng, spec, 0.8)
+            size = rng.uniform(lo_size, hi_size)
+            if i % 2 == 0:
+                hx, hy = size, rng.uniform(lo_size, hi_size)
+                r = math.hypot(hx, hy)
+            else:
+                hx = hy = r = size
+            if clear(x, y, r, 1.1):
+                break
+        else:
+            raise MjnavError(f"could not place {spec.n_static} static obstacles for tier {spec.name!r}")
+        placed.append((x, y, r))
+        if i % 2 == 0:
+            boxes.append((x, y, rng.uniform(0, np.pi), hx, hy))
+        else:
+            cylinders.append((x, y, r))
+    return boxes, walls, cylinders
+
+
+def _arena_walls(spec: TierSpec):
+    h = spec.arena_half
+    t = WALL_THICKNESS / 2
+    return [(0.0, h - t, 0.0, h, t), (0.0, -h + t, 0.0, h, t),
+            (h - t, 0.0, 0.0, t, h), (-h + t, 0.0, 0.0, t, h)]
+
+
+def _pick_start_goal(spec, static_map, rng, debris_centres):
+    radius = spec.robot.footprint_radius
+    spawn_ok = static_map.clearance > SPAWN_CLEARANCE
+    rows, cols = np.nonzero(spawn_ok)
+    pts = static_map.cell_to_world(rows, cols)
+    if debris_centres:
+        keep = np.ones(len(pts), bool)
+        for c in debris_centres:
+            keep &= np.linalg.norm(pts - c, axis=1) > 1.3
+        pts, rows, cols = pts[keep], rows[keep], cols[keep]
+    if len(pts) == 0:
+        raise MjnavError(f"tier {spec.name!r} leaves no free space for the start")
+    for _attempt in range(100):
+        start = pts[rng.integers(len(pts))]
+        field = distance_field(static_map, start, radius)
+        dist = field[0][rows, cols]
+        euclid = np.linalg.norm(pts - start, axis=1)
+        ok = np.isfinite(dist) & (euclid >= spec.goal_distance[0]) & (euclid <= spec.goal_distance[1])
+        if ok.any():
+            goal = pts[np.flatnonzero(ok)[rng.integers(ok.sum())]]
+            return start, goal, field
+    raise MjnavError(f"no reachable goal {spec.goal_distance} m from any start in tier {spec.name!r}")
+
+
+def _movers(spec, static_map, rng, start, goal):
+    movers = []
+    for _ in range(spec.n_moving):
+        for _attempt in range(500):
+            radius = rng.uniform(*spec.moving_radius)
+            speed = rng.uniform(*spec.moving_speed)
+            kind = ("shuttle", "loop", "tour")[rng.integers(3)]
+            centre = _rot_free(rng, spec, 1.0)
+            if kind == "shuttle":
+                ang = rng.uniform(0, np.pi)
+                half = rng.uniform(1.0, 2.5)
+                d = half * np.array([math.cos(ang), math.sin(ang)])
+                waypoints = np.stack([centre - d, centre + d])
+            elif kind == "loop":
+                r = rng.uniform(0.8, 2.0)
+                a = np.linspace(0, 2 * np.pi, 33)[:-1]
+                waypoints = centre + r * np.stack([np.cos(a), np.sin(a)], axis=-1)
+            else:
+                k = int(rng.integers(3, 5))
+                a = np.sort(rng.uniform(0, 2 * np.pi, k))
+                r = rng.uniform(1.0, 2.5, k)
+                waypoints = centre + r[:, None] * np.stack([np.cos(a), np.sin(a)], axis=-1)
+            mover = MoverPath(kind, waypoints, float(speed), float(radius), 0.0)
+            perimeter = float(np.sum(np.linalg.norm(np.diff(
+                np.concatenate([waypoints, waypoints[:1]]) if kind != "shuttle" else waypoints, axis=0), axis=1)))
+            mover = MoverPath(kind, waypoints, float(speed), float(radius), float(rng.uniform(0, perimeter)))
+            # The whole path must stay clear of walls and static obstacles.
+            samples = mover.positions(np.linspace(0, 2 * perimeter / speed, 400))
+            r_, c_ = _cells(static_map, samples)
+            if np.any(static_map.clearance[r_, c_] <= radius + 0.1):
+                continue
+            p0 = samples[0]
+            if min(np.linalg.norm(p0 - start), np.linalg.norm(p0 - goal)) < MOVER_START_CLEARANCE + radius:
+                continue
+            movers.append(mover)
+            break
+        else:
+            raise MjnavError(f"could not place {spec.n_moving} moving obstacles for tier {spec.name!r}")
+    return tuple(movers)
+
+
+def _cells(static_map, pts):
+    cs, (ox, oy) = static_map.cell_size, static_map.origin
+    cols = np.clip(np.floor((pts[:, 0] - ox) / cs).astype(int), 0, static_map.shape[1] - 1)
+    rows = np.clip(np.floor((pts[:, 1] - oy) / cs).astype(int), 0, static_map.shape[0] - 1)
+    return rows, cols
+
+
+def _debris(spec, static_map, heights, rng):
+    centres, rocks = [], []
+    free = np.argwhere(static_map.clearance > 1.0)
+    for _ in range(spec.n_debris_patches):
+        if len(free) == 0:
+            break
+        i, j = free[rng.integers(len(free))]
+        centre = static_map.cell_to_world(i, j)
+        centres.append(centre)
+        radius = rng.uniform(0.6, 1.0)
+        for _k in range(spec.rocks_per_patch):
+            r = radius * math.sqrt(rng.uniform())
+            a = rng.uniform(0, 2 * np.pi)
+            xy = centre + r * np.array([math.cos(a), math.sin(a)])
+            q = rng.normal(size=4)
+            q /= np.linalg.norm(q)
+            rocks.append([xy[0], xy[1], 0.0, *q])
+    rocks = np.array(rocks, dtype=float).reshape(-1, 7)
+    if len(rocks):
+        rocks[:, 2] = terrain_height(heights, spec, rocks[:, :2])
+    return centres, rocks
+
+
+def generate_world(spec: TierSpec, seed: int) -> World:
+    """Build the world for ``seed``: the same (spec, seed) gives the same world, bit for bit."""
+    if not isinstance(seed, (int, np.integer)) or isinstance(seed, bool) or seed < 0:
+        raise MjnavError(f"world seed must be a non-negative integer, got {seed!r}")
+    rng = np.random.default_rng(np.random.SeedSequence([int(seed), 0x6D6A6E6176]))
+    heights = _terrain(spec, rng)
+    static_boxes, walls, cylinders = _static_obstacles(spec, rng)
+    all_boxes = static_boxes + walls
+    static_map = build_static_map(all_boxes + _arena_walls(spec), cylinders, spec.arena_half, spec.map_cell)
+    debris_centres, rocks = _debris(spec, static_map, heights, rng)
+    start, goal, field = _pick_start_goal(spec, static_map, rng, debris_centres)
+    movers = _movers(spec, static_map, rng, start, goal)
+    yaw = rng.uniform(-np.pi, np.pi)
+    spl_length = shortest_path_length(static_map, start, goal, spec.robot.footprint_radius, field)
+    return World(
+        spec=spec, seed=int(seed), heights=heights,
+        boxes=np.array(all_boxes, dtype=float).reshape(-1, 5), n_static_boxes=len(static_boxes),
+        cylinders=np.array(cylinders, dtype=float).reshape(-1, 3), rocks=rocks, movers=movers,
+        start=np.array([start[0], start[1], yaw]), goal=np.asarray(goal, float),
+        static_map=static_map, shortest_path_length=spl_length,
+    )

@@ -1,0 +1,1 @@
+"""dm_control composer tasks of mjnav."""

@@ -1,0 +1,291 @@
+"""The navigation task: drive to a goal across a tier's terrain, obstacles and movers.
+
+One composer ``Task`` serves every tier; the tier is a frozen ``TierSpec``. Hooks:
+``initialize_episode`` builds the world from a seed and writes it into the model;
+``before_step`` maps the discrete action to wheel speeds; ``before_substep`` moves
+the mocap obstacles along precomputed trajectories; ``after_substep`` watches for
+collisions; ``after_step`` casts the LiDAR once, then computes observation, reward
+terms and outcome.
+
+Observations (dict):
+  state  float32 (12,)  [0:8] LiDAR sector minima / max_range (sector 0 ahead, CCW)
+                        [8]   goal distance / arena diagonal (28.28 m), clipped to 1
+                        [9]   heading error to the goal / pi, in [-1, 1] (+ = goal to the left)
+                        [10]  forward speed / max_linear_speed
+                        [11]  yaw rate / max_angular_speed
+  lidar  float32 (B,)   the full scan in m, beam i at 360 i / B degrees CCW from ahead
+  pose   float64 (3,)   x, y, yaw (privileged: for classical planners)
+  goal   float64 (2,)   goal x, y (privileged)
+"""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+from dm_control import composer
+from dm_control.composer.observation import observable
+from dm_env import specs
+
+from mjnav.arena import NavArena
+from mjnav.errors import MjnavError
+from mjnav.lidar import ScanProcessor
+from mjnav.robot import DiffDriveRobot, twist_to_wheel_speeds
+from mjnav.tiers import TierSpec
+from mjnav.world import World, generate_world
+
+N_ACTIONS = 4
+ACTION_NAMES = ("forward", "left", "right", "stop")
+OUTCOMES = ("success", "collision", "tipped", "timeout")
+REWARD_TERMS = ("goal", "collision", "tipover", "time", "progress", "turn_reversal")
+_REVERSALS = {(1, 2), (2, 1)}
+_SENSOR_OFF = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
+
+
+class Navigate(composer.Task):
+    """Point-goal navigation for a differential-drive robot on a tier's world."""
+
+    def __init__(self, spec: TierSpec, world_seeds=None):
+        """Args:
+          spec: the tier.
+          world_seeds: optional sequence of world seeds, used in order (cycling) by
+            successive resets; by default each reset draws a seed from the
+            environment's random state.
+        """
+        self._spec = spec
+        self._arena = NavArena(spec)
+        self._robot = DiffDriveRobot(spec.robot, spec.lidar)
+        self._freejoint = self._arena.attach_robot(self._robot).freejoint
+        self.set_timesteps(control_timestep=spec.control_dt, physics_timestep=spec.physics_dt)
+        self._scan_processor = ScanProcessor(spec.lidar)
+        self._wheel_targets = np.array([twist_to_wheel_speeds(v, w, spec.robot) for v, w in spec.actions.twists()])
+        self._world_seeds = None if world_seeds is None else [int(s) for s in world_seeds]
+        self._resets = 0
+        self._world: World | None = None
+        # Shape/dtype templates: composer probes observables once at compile time,
+        # before the first episode exists.
+        self._obs: dict[str, np.ndarray] = {
+            "state": np.zeros(12, np.float32), "lidar": np.zeros(spec.lidar.beams, np.float32),
+            "pose": np.zeros(3), "goal": np.zeros(2)}
+        self._observables = {}
+        for key in ("state", "lidar", "pose", "goal"):
+            obs = observable.Generic(lambda physics, key=key: self._obs[key])
+            obs.enabled = True
+            obs.update_interval = spec.n_substeps
+            self._observables[key] = obs
+        self.reward_terms = dict.fromkeys(REWARD_TERMS, 0.0)
+        self.outcome: str | None = None
+
+    # ---- composer plumbing -------------------------------------------------
+    @property
+    def root_entity(self):
+        return self._arena
+
+    @property
+    def task_observables(self):
+        return self._observables
+
+    @property
+    def spec(self) -> TierSpec:
+        """The tier spec this task was built from."""
+        return self._spec
+
+    @property
+    def world(self) -> World | None:
+        """The current episode's world (terrain, obstacles, start, goal, static map)."""
+        return self._world
+
+    @property
+    def arena(self) -> NavArena:
+        """The arena entity."""
+        return self._arena
+
+    @property
+    def robot(self) -> DiffDriveRobot:
+        """The robot entity."""
+        return self._robot
+
+    @property
+    def step_count(self) -> int:
+        """Control steps taken in this episode."""
+        return self._steps
+
+    @property
+    def path_length(self) -> float:
+        """Planar length (m) of the path driven so far this episode."""
+        return self._path_length
+
+    def action_spec(self, physics):
+        return specs.DiscreteArray(num_values=N_ACTIONS, dtype=np.int64, name="action")
+
+    def after_compile(self, physics, random_state):
+        model = physics.model.ptr
+        ngeom = model.ngeom
+        robot_ids = [g for g in physics.bind(self._robot.mjcf_model.find_all("geom")).element_id]
+        # Geom class codes: a contact whose two codes sum to 3 is robot-vs-obstacle.
+        self._geom_code = np.zeros(ngeom, np.int8)
+        self._geom_code[robot_ids] = 1
+        self._geom_code[physics.bind(self._arena.obstacle_geoms()).element_id] = 2
+        self._chassis_id = physics.bind(self._robot.chassis).element_id
+        self._qpos_adr = int(np.ravel(physics.bind(self._freejoint).qposadr)[0])
+        self._dof_adr = int(np.ravel(physics.bind(self._freejoint).dofadr)[0])
+        self._actuator_ids = physics.bind(self._robot.actuators).element_id
+        sensors = physics.bind(self._robot.rangefinders)
+        adr = sensors.adr
+        if not np.all(np.diff(adr) == 1):
+            raise RuntimeError("rangefinder sensordata is not contiguous")
+        self._scan_slice = slice(int(adr[0]), int(adr[0]) + len(adr))
+        bodies = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, b.full_identifier)
+                  for b in self._arena.mover_bodies]
+        mocap = [int(model.body_mocapid[b]) for b in bodies]
+        # Movers are declared first, so their mocap ids are 0..n-1: a slice, not a gather.
+        if mocap != list(range(len(mocap))):
+            raise RuntimeError("mover mocap ids are not contiguous from 0")
+        self._n_movers = len(mocap)
+        # Rangefinders are evaluated once per control step (``_cast_lidar``), never
+        # inside the physics substeps: FACTS.md measured them dominating otherwise.
+        model.opt.disableflags |= _SENSOR_OFF
+
+    # ---- episode -------------------------------------------------------------
+    def _next_world_seed(self, random_state) -> int:
+        if self._world_seeds:
+            seed = self._world_seeds[self._resets % len(self._world_seeds)]
+        else:
+            seed = int(random_state.randint(0, 2**31 - 1))
+        self._resets += 1
+        return seed
+
+    def initialize_episode(self, physics, random_state):
+        spec = self._spec
+        world = generate_world(spec, self._next_world_seed(random_state))
+        self._world = world
+        self._arena.apply_world(physics, world)
+        model, data = physics.model.ptr, physics.data.ptr
+        self._model, self._data = model, data
+        x, y, yaw = world.start
+        half_track = spec.robot.wheelbase / 2
+        c, s = math.cos(yaw), math.sin(yaw)
+        contacts = np.array([[0, half_track], [0, -half_track], [0.2, 0], [-0.2, 0]])
+        contact_xy = np.array([x, y]) + contacts @ np.array([[c, s], [-s, c]])
+        z = float(np.max(world.terrain_height(contact_xy))) + spec.robot.wheel_radius + 0.002
+        data.qpos[self._qpos_adr:self._qpos_adr + 7] = [x, y, z, math.cos(yaw / 2), 0, 0, math.sin(yaw / 2)]
+        n_samples = spec.max_steps * spec.n_substeps + 1
+        self._mover_traj = world.mover_trajectories(n_samples, spec.physics_dt)
+        if self._n_movers:
+            data.mocap_pos[:self._n_movers] = self._mover_traj[0]
+        self._substep = 0
+        self._last_sample = n_samples - 1
+        self._steps = 0
+        self._path_length = 0.0
+        self._collided = False
+        self._prev_action = 3
+        self._noise_rng = np.random.default_rng(np.random.SeedSequence([world.seed, 1]))
+        mujoco.mj_forward(model, data)
+        self.reward_terms = dict.fromkeys(REWARD_TERMS, 0.0)
+        self.outcome = None
+        self._update_observation()
+        self._prev_xy = self._obs["pose"][:2].copy()
+
+    def before_step(self, physics, action, random_state):
+        try:
+            a = int(action)
+            valid = a == action and 0 <= a < N_ACTIONS
+        except (TypeError, ValueError):
+            valid = False
+        if not valid:
+            raise MjnavError(f"action must be an integer in 0..{N_ACTIONS - 1} "
+                             f"({', '.join(ACTION_NAMES)}), got {action!r}")
+        self._action = a
+        self._prev_goal_distance = self._goal_distance
+        self._data.ctrl[self._actuator_ids] = self._wheel_targets[a]
+
+    def before_substep(self, physics, action, random_state):
+        self._substep += 1
+        if self._n_movers:
+            self._data.mocap_pos[:self._n_movers] = self._mover_traj[min(self._substep, self._last_sample)]
+
+    def after_substep(self, physics, random_state):
+        # Checked every substep so that a brief brush with a mover is not missed.
+        if not self._collided and self._data.ncon:
+            codes = self._geom_code[self._data.contact.geom]
+            self._collided = bool((codes[:, 0] + codes[:, 1] == 3).any())
+
+    def after_step(self, physics, random_state):
+        spec = self._spec
+        self._steps += 1
+        self._update_observation()
+        xy = self._obs["pose"][:2]
+        self._path_length += float(math.hypot(xy[0] - self._prev_xy[0], xy[1] - self._prev_xy[1]))
+        self._prev_xy = xy.copy()
+        tipped = max(abs(self._roll), abs(self._pitch)) > spec.tip_limit
+        success = self._goal_distance < spec.goal_radius
+        if self._collided:
+            outcome = "collision"
+        elif tipped:
+            outcome = "tipped"
+        elif success:
+            outcome = "success"
+        elif self._steps >= spec.max_steps:
+            outcome = "timeout"
+        else:
+            outcome = None
+        self.outcome = outcome
+        r = spec.reward
+        self.reward_terms = {
+            "goal": r.goal if outcome == "success" else 0.0,
+            "collision": r.collision if outcome == "collision" else 0.0,
+            "tipover": r.tipover if outcome == "tipped" else 0.0,
+            "time": r.time,
+            "progress": r.progress if self._prev_goal_distance - self._goal_distance > r.progress_epsilon else 0.0,
+            "turn_reversal": r.turn_reversal if (self._prev_action, self._action) in _REVERSALS else 0.0,
+        }
+        self._prev_action = self._action
+
+    def get_reward(self, physics):
+        return float(sum(self.reward_terms.values()))
+
+    def should_terminate_episode(self, physics):
+        return self.outcome is not None
+
+    def get_discount(self, physics):
+        # Goal, collision and tip-over are true terminations; the step limit is a
+        # truncation and keeps discount 1 (TorchRL/Gymnasium convention).
+        return 0.0 if self.outcome in ("success", "collision", "tipped") else 1.0
+
+    # ---- sensing -------------------------------------------------------------
+    def _cast_lidar(self) -> np.ndarray:
+        model, data = self._model, self._data
+        model.opt.disableflags &= ~_SENSOR_OFF
+        mujoco.mj_sensorPos(model, data)
+        model.opt.disableflags |= _SENSOR_OFF
+        return self._scan_processor.scan(data.sensordata[self._scan_slice], self._noise_rng)
+
+    def _update_observation(self):
+        spec, data = self._spec, self._data
+        scan = self._cast_lidar()
+        rot = data.xmat[self._chassis_id].reshape(3, 3)
+        pos = data.xpos[self._chassis_id]
+        yaw = math.atan2(rot[1, 0], rot[0, 0])
+        self._pitch = math.asin(max(-1.0, min(1.0, -rot[2, 0])))
+        self._roll = math.atan2(rot[2, 1], rot[2, 2])
+        qvel = data.qvel[self._dof_adr:self._dof_adr + 6]
+        forward_speed = float(rot[:, 0] @ qvel[:3])
+        yaw_rate = float(rot[2] @ qvel[3:6])  # body-frame angular velocity to world z
+        goal = self._world.goal
+        dx, dy = goal[0] - pos[0], goal[1] - pos[1]
+        self._goal_distance = math.hypot(dx, dy)
+        heading_error = math.atan2(math.sin(math.atan2(dy, dx) - yaw), math.cos(math.atan2(dy, dx) - yaw))
+        diagonal = spec.arena_size * math.sqrt(2)
+        state = np.empty(12, np.float32)
+        state[:8] = self._scan_processor.sector_minima(scan) / spec.lidar.max_range
+        state[8] = min(self._goal_distance / diagonal, 1.0)
+        state[9] = heading_error / math.pi
+        state[10] = np.clip(forward_speed / spec.robot.max_linear_speed, -1, 1)
+        state[11] = np.clip(yaw_rate / spec.robot.max_angular_speed, -1, 1)
+        self._obs = {
+            "state": state,
+            "lidar": scan,
+            "pose": np.array([pos[0], pos[1], yaw]),
+            "goal": np.array(goal, dtype=np.float64),
+        }
