@@ -32,6 +32,7 @@ from mjnav.arena import NavArena
 from mjnav.errors import MjnavError
 from mjnav.lidar import ScanProcessor
 from mjnav.robot import DiffDriveRobot, twist_to_wheel_speeds
+from mjnav.seeds import TRAIN_SEED_LIMIT
 from mjnav.tiers import TierSpec
 from mjnav.world import World, generate_world
 
@@ -152,7 +153,7 @@ class Navigate(composer.Task):
         if self._world_seeds:
             seed = self._world_seeds[self._resets % len(self._world_seeds)]
         else:
-            seed = int(random_state.randint(0, 2**31 - 1))
+            seed = int(random_state.randint(0, TRAIN_SEED_LIMIT))
         self._resets += 1
         return seed
 
