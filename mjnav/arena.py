@@ -21,6 +21,7 @@ from mjnav.world import OBSTACLE_HALF_HEIGHT, ROCK_LIBRARY_SIZE, WALL_THICKNESS,
 TERRAIN_BASE = 0.1
 """Thickness of the heightfield's base below z = 0, m."""
 TERRAIN_RGBA = (0.42, 0.38, 0.3)
+ROCK_RGBA = (0.5, 0.45, 0.4)
 
 
 def rock_meshes(spec: TierSpec) -> list[np.ndarray]:
@@ -82,9 +83,11 @@ class NavArena(composer.Entity):
             material="obstacle", **obstacle) for i in range(spec.n_static // 2)]
         for k, verts in enumerate(rock_meshes(spec)):
             root.asset.add("mesh", name=f"rock_{k}", vertex=verts.ravel().tolist())
+        # Rocks are ground clutter like the terrain: hidden from the LiDAR the same way
+        # (alpha 0, no material), shown by the renderer (see ``ray_hidden_geoms``).
         self._rocks = [root.worldbody.add(
-            "geom", name=f"rock_{i}", type="mesh", mesh=f"rock_{i % ROCK_LIBRARY_SIZE}", material="rock",
-            friction=[1.0, 0.01, 0.001], **obstacle)
+            "geom", name=f"rock_{i}", type="mesh", mesh=f"rock_{i % ROCK_LIBRARY_SIZE}",
+            rgba=[*ROCK_RGBA, alpha], friction=[1.0, 0.01, 0.001], **obstacle)
             for i in range(spec.n_debris_patches * spec.rocks_per_patch)]
         self._movers = []
         for i in range(spec.n_moving):
@@ -110,6 +113,12 @@ class NavArena(composer.Entity):
     def obstacle_geoms(self) -> list:
         """Every geom whose contact with the robot is a collision."""
         return self._walls + self._boxes + self._cylinders + self._movers
+
+    def ray_hidden_geoms(self) -> list:
+        """Geoms the LiDAR does not see (alpha 0): the ground, i.e. terrain and debris,
+        unless the tier sets ``lidar.sees_terrain``. Renderers make them opaque
+        around their own scene update."""
+        return [] if self._spec.lidar.sees_terrain else self.traversable_geoms()
 
     def traversable_geoms(self) -> list:
         """Geoms the robot may touch freely: terrain and debris."""

@@ -47,4 +47,7 @@ def make_env(tier: "str | TierSpec" = "medium", seed: int = 0,
         world_seeds = [check_seed(s, "world seed") for s in world_seeds]
     task = Navigate(spec, world_seeds=world_seeds)
     return composer.Environment(task, random_state=seed, strip_singleton_obs_buffer_dim=True,
-                                recompile_mjcf_every_episode=False, raise_exception_on_physics_error=False)
+                                recompile_mjcf_every_episode=False, raise_exception_on_physics_error=False,
+                                # Plain mj_step per substep; the task refreshes kinematics
+                                # once per control step before it reads the state.
+                                legacy_step=False)

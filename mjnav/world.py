@@ -142,26 +142,34 @@ def _rot_free(rng, spec, margin):
 
 def _static_obstacles(spec: TierSpec, rng: np.random.Generator):
     """Static boxes/cylinders and passage walls, rejection-sampled apart."""
-    placed = []  # (x, y, bounding radius) of everything placed so far
+    # Everything placed so far, as skeleton points with a radius: a disc is one
+    # point, a wall a row of points along its axis (so long thin walls pack closely).
+    placed: list[tuple[np.ndarray, float]] = []
     boxes, cylinders = [], []
 
-    def clear(x, y, r, gap):
-        return all(math.hypot(x - px, y - py) >= r + pr + gap for px, py, pr in placed)
+    def clear(points, r, gap):
+        points = np.atleast_2d(points)
+        for other, other_r in placed:
+            d = np.min(np.linalg.norm(points[:, None, :] - other[None, :, :], axis=-1))
+            if d < r + other_r + gap:
+                return False
+        return True
 
     # Passage walls first: they are long and hardest to fit.
     walls = []
     for kind, count in (("passage", spec.n_passages), ("chicane", spec.n_chicanes)):
         for _ in range(count):
-            for _attempt in range(200):
+            for _attempt in range(2000):
                 length = rng.uniform(3.5, 6.0)
                 yaw = rng.choice([0.0, np.pi / 2]) + rng.uniform(-0.3, 0.3)
                 cx, cy = _rot_free(rng, spec, length / 2 + 1.0)
                 span = 1.6 if kind == "chicane" else 0.0
-                if not clear(cx, cy, length / 2 + span / 2, 0.6):
-                    continue
                 c, s = math.cos(yaw), math.sin(yaw)
                 normal = np.array([-s, c])
                 axis = np.array([c, s])
+                skeleton = np.array([cx, cy]) + np.linspace(-length / 2, length / 2, 25)[:, None] * axis
+                if not clear(skeleton, span / 2 + WALL_THICKNESS, 1.2):
+                    continue
                 offsets = [0.0] if kind == "passage" else [-span / 2, span / 2]
                 gap_at = rng.uniform(-length / 2 + 0.8, length / 2 - 0.8)
                 for k, off in enumerate(offsets):
@@ -178,7 +186,7 @@ def _static_obstacles(spec: TierSpec, rng: np.random.Generator):
                             continue
                         mid = centre + axis * (a + b) / 2
                         walls.append((mid[0], mid[1], yaw, (b - a) / 2, WALL_THICKNESS / 2))
-                placed.append((cx, cy, length / 2 + span / 2))
+                placed.append((skeleton, span / 2 + WALL_THICKNESS))
                 break
             else:
                 raise MjnavError(f"could not place {kind} walls for tier {spec.name!r}; reduce their count")
@@ -193,11 +201,11 @@ def _static_obstacles(spec: TierSpec, rng: np.random.Generator):
                 r = math.hypot(hx, hy)
             else:
                 hx = hy = r = size
-            if clear(x, y, r, 1.1):
+            if clear(np.array([x, y]), r, 1.1):
                 break
         else:
             raise MjnavError(f"could not place {spec.n_static} static obstacles for tier {spec.name!r}")
-        placed.append((x, y, r))
+        placed.append((np.array([[x, y]]), r))
         if i % 2 == 0:
             boxes.append((x, y, rng.uniform(0, np.pi), hx, hy))
         else:

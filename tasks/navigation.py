@@ -181,12 +181,17 @@ class Navigate(composer.Task):
         self._path_length = 0.0
         self._collided = False
         self._prev_action = 3
+        self._goal = np.array(world.goal, dtype=np.float64)
+        self._goal_xy = (float(world.goal[0]), float(world.goal[1]))
+        self._diagonal = spec.arena_size * math.sqrt(2)
         self._noise_rng = np.random.default_rng(np.random.SeedSequence([world.seed, 1]))
         mujoco.mj_forward(model, data)
         self.reward_terms = dict.fromkeys(REWARD_TERMS, 0.0)
         self.outcome = None
         self._update_observation()
         self._prev_xy = self._obs["pose"][:2].copy()
+        self._prev_goal_distance = self._goal_distance
+        self._action = 3
 
     def before_step(self, physics, action, random_state):
         try:
@@ -257,6 +262,8 @@ class Navigate(composer.Task):
     # ---- sensing -------------------------------------------------------------
     def _cast_lidar(self) -> np.ndarray:
         model, data = self._model, self._data
+        # Substeps run plain mj_step, which leaves poses one substep old: refresh them.
+        mujoco.mj_kinematics(model, data)
         model.opt.disableflags &= ~_SENSOR_OFF
         mujoco.mj_sensorPos(model, data)
         model.opt.disableflags |= _SENSOR_OFF
@@ -265,28 +272,23 @@ class Navigate(composer.Task):
     def _update_observation(self):
         spec, data = self._spec, self._data
         scan = self._cast_lidar()
-        rot = data.xmat[self._chassis_id].reshape(3, 3)
-        pos = data.xpos[self._chassis_id]
-        yaw = math.atan2(rot[1, 0], rot[0, 0])
-        self._pitch = math.asin(max(-1.0, min(1.0, -rot[2, 0])))
-        self._roll = math.atan2(rot[2, 1], rot[2, 2])
-        qvel = data.qvel[self._dof_adr:self._dof_adr + 6]
-        forward_speed = float(rot[:, 0] @ qvel[:3])
-        yaw_rate = float(rot[2] @ qvel[3:6])  # body-frame angular velocity to world z
-        goal = self._world.goal
-        dx, dy = goal[0] - pos[0], goal[1] - pos[1]
+        r = data.xmat[self._chassis_id].tolist()  # row-major 3x3, as Python floats
+        x, y, _ = data.xpos[self._chassis_id].tolist()
+        yaw = math.atan2(r[3], r[0])
+        self._pitch = math.asin(max(-1.0, min(1.0, -r[6])))
+        self._roll = math.atan2(r[7], r[8])
+        vx, vy, vz, wx, wy, wz = data.qvel[self._dof_adr:self._dof_adr + 6].tolist()
+        forward_speed = r[0] * vx + r[3] * vy + r[6] * vz
+        yaw_rate = r[6] * wx + r[7] * wy + r[8] * wz  # body-frame angular velocity to world z
+        gx, gy = self._goal_xy
+        dx, dy = gx - x, gy - y
         self._goal_distance = math.hypot(dx, dy)
-        heading_error = math.atan2(math.sin(math.atan2(dy, dx) - yaw), math.cos(math.atan2(dy, dx) - yaw))
-        diagonal = spec.arena_size * math.sqrt(2)
+        bearing = math.atan2(dy, dx) - yaw
+        heading_error = math.atan2(math.sin(bearing), math.cos(bearing))
         state = np.empty(12, np.float32)
-        state[:8] = self._scan_processor.sector_minima(scan) / spec.lidar.max_range
-        state[8] = min(self._goal_distance / diagonal, 1.0)
-        state[9] = heading_error / math.pi
-        state[10] = np.clip(forward_speed / spec.robot.max_linear_speed, -1, 1)
-        state[11] = np.clip(yaw_rate / spec.robot.max_angular_speed, -1, 1)
-        self._obs = {
-            "state": state,
-            "lidar": scan,
-            "pose": np.array([pos[0], pos[1], yaw]),
-            "goal": np.array(goal, dtype=np.float64),
-        }
+        state[:8] = self._scan_processor.sector_minima(scan)
+        state[:8] /= spec.lidar.max_range
+        state[8:] = (min(self._goal_distance / self._diagonal, 1.0), heading_error / math.pi,
+                     max(-1.0, min(1.0, forward_speed / spec.robot.max_linear_speed)),
+                     max(-1.0, min(1.0, yaw_rate / spec.robot.max_angular_speed)))
+        self._obs = {"state": state, "lidar": scan, "pose": np.array([x, y, yaw]), "goal": self._goal}

@@ -1,0 +1,49 @@
+"""``mjnav perf``: environment speed vs raw physics (and, with --train, training speed)."""
+
+from __future__ import annotations
+
+import json
+
+from mjnav.errors import MjnavError
+from mjnav.io import write_json_atomic
+from mjnav.tiers import TIERS
+
+
+def add_parser(sub):
+    p = sub.add_parser("perf", help="measure env speed against raw physics in one run")
+    p.add_argument("--tier", default="high", help="low, medium, high or all (default high)")
+    p.add_argument("--steps", type=int, default=2000, help="control steps per measurement")
+    p.add_argument("--beams", type=int, default=None, help="LiDAR beam count (default: the tier's, 360)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--json", default=None, help="write results to this JSON file")
+    p.add_argument("--train", action="store_true", help="measure a short DQN training run instead")
+
+
+def run(args) -> int:
+    tiers = list(TIERS) if args.tier == "all" else [args.tier]
+    for t in tiers:
+        if t not in TIERS:
+            raise MjnavError(f"unknown tier {t!r}; valid tiers: {', '.join(TIERS)}, all")
+    if args.steps <= 0:
+        raise MjnavError(f"--steps must be positive, got {args.steps}")
+    if args.train:
+        try:
+            from mjnav.perf_train import run_train_perf
+        except ModuleNotFoundError:
+            raise MjnavError("training perf needs the DQN trainer (mjnav.perf_train), not installed") from None
+        results = [run_train_perf(t) for t in tiers]
+    else:
+        from mjnav.perf import measure_env_speed
+        results = []
+        for t in tiers:
+            r = measure_env_speed(t, steps=args.steps, seed=args.seed, beams=args.beams)
+            results.append(r)
+            print(f"{r['tier']:>10}  beams {r['beams']:>4}  env {r['env_control_steps_per_s']:8.1f} steps/s  "
+                  f"physics-only {r['physics_only_control_steps_per_s']:8.1f} steps/s  ratio {r['ratio']:.3f}  "
+                  f"resets {r['resets']} ({r['reset_ms'] or 0:.0f} ms each)")
+    if args.json:
+        write_json_atomic(args.json, results[0] if len(results) == 1 else results)
+    else:
+        if args.train:
+            print(json.dumps(results, indent=2))
+    return 0
