@@ -138,6 +138,7 @@ class NavArena(composer.Entity):
             ids = physics.bind(self._rocks).element_id
             model.geom_pos[ids] = world.rocks[:, :3]
             model.geom_quat[ids] = world.rocks[:, 3:]
+            model.geom_sameframe[ids] = 0  # see _place
         if len(self._movers):
             ids = physics.bind(self._movers).element_id
             radius = np.array([m.radius for m in world.movers])
@@ -152,6 +153,10 @@ class NavArena(composer.Entity):
             return
         model = physics.model
         ids = physics.bind(geoms).element_id
+        # The slots compile at the world origin, so MuJoCo marks them as sharing
+        # their body's frame (geom_sameframe) and kinematics would ignore the
+        # pos/quat written here: physics and LiDAR would see every slot at (0, 0).
+        model.geom_sameframe[ids] = 0
         xy = rows[:, :2]
         world_z = OBSTACLE_HALF_HEIGHT
         model.geom_pos[ids] = np.column_stack([xy, np.full(len(ids), world_z)])
