@@ -1,0 +1,75 @@
+"""``mjnav render``: one held-out episode of an agent, written as an MP4.
+
+Example: ``mjnav render --tier high --agent dqn --episode 0 --out high.mp4``.
+Held-out episode i is the i-th episode of the tier's published set (world seeds
+counting up from ``BENCHMARK_SEED_BASE``), as in ``mjnav bench``; ``--seed N`` picks
+any world seed instead. The CLI has already set
+``MUJOCO_GL=egl`` (unless the user set it) before this module imports mujoco.
+"""
+
+from __future__ import annotations
+
+from mjnav.errors import MjnavError
+from mjnav.tiers import TIERS
+
+
+def add_parser(sub):
+    from mjnav.render import DEFAULT_HEIGHT, DEFAULT_WIDTH, VIEWS
+
+    p = sub.add_parser("render", help="write an MP4 of one episode (headless, EGL)",
+                       description="Run one held-out episode of an agent and write an MP4: a chase view "
+                                   "and a top-down view with goal, LiDAR, trail, step and outcome.")
+    p.add_argument("--tier", default="high", help=f"tier: {', '.join(TIERS)} (default high)")
+    p.add_argument("--agent", required=True,
+                   help="any agent mjnav bench accepts: astar, qlearning, reactive, dqn, "
+                        "or a plug-in 'package.module:factory'")
+    p.add_argument("--episode", type=int, default=0,
+                   help="held-out episode index, as in mjnav bench (default 0)")
+    p.add_argument("--seed", type=int, default=None, help="world seed to use instead of a held-out episode")
+    p.add_argument("--out", required=True, help="output .mp4 file (its directory must exist)")
+    p.add_argument("--view", default="both", choices=VIEWS,
+                   help="chase (behind the robot), top (whole arena) or both side by side (default)")
+    p.add_argument("--width", type=int, default=DEFAULT_WIDTH,
+                   help=f"width of one view in pixels (default {DEFAULT_WIDTH}; 'both' is twice as wide)")
+    p.add_argument("--height", type=int, default=DEFAULT_HEIGHT,
+                   help=f"view height in pixels (default {DEFAULT_HEIGHT})")
+    p.add_argument("--fps", type=float, default=None, help="frames per second (default 1 / control period)")
+    p.add_argument("--no-progress", dest="progress", action="store_false", help="hide the progress bar")
+
+
+def run(args) -> int:
+    from mjnav.env import check_seed
+    from mjnav.render import check_frame_size, check_video_path, check_view, held_out_world_seeds
+
+    if args.tier not in TIERS:
+        raise MjnavError(f"unknown tier {args.tier!r}; valid tiers: {', '.join(TIERS)}")
+    # Cheap checks first, so a typo fails before an agent or a model loads.
+    out = check_video_path(args.out)
+    view = check_view(args.view)
+    check_frame_size(args.width, args.height)
+    if args.seed is not None:
+        world_seed = check_seed(args.seed, "--seed")
+    else:
+        if args.episode < 0:
+            raise MjnavError(f"--episode must be >= 0, got {args.episode}")
+        world_seed = held_out_world_seeds(args.tier, args.episode + 1)[args.episode]
+    try:
+        from mjnav.agents.registry import load_agent
+    except ModuleNotFoundError as e:
+        if e.name and e.name.startswith("mjnav.agents"):
+            raise MjnavError("the agent registry (mjnav.agents.registry) is not installed") from None
+        raise
+    policy = load_agent(args.agent, args.tier)
+    agent_name = str(args.agent)
+
+    from mjnav.env import make_env
+    from mjnav.render import record_episode_video
+
+    env = make_env(args.tier, world_seeds=[world_seed])
+    summary = record_episode_video(env, policy, out, view=view, width=args.width, height=args.height,
+                                   fps=args.fps, agent_name=agent_name, progress=args.progress)
+    record = summary["record"]
+    print(f"wrote {summary['path']}: {summary['frames']} frames ({summary['width']}x{summary['height']}, "
+          f"{summary['fps']:g} fps); {record['outcome']} after {record['steps']} steps "
+          f"(world seed {world_seed}); rendered {summary['render_fps']:.1f} frames/s via {summary['backend']}")
+    return 0
