@@ -1,0 +1,71 @@
+"""The agent contract every mjnav agent follows.
+
+An agent is a TorchRL-style policy: a module that reads a TensorDict with
+``observation`` (the 12-value state, see :mod:`mjnav.tasks.navigation`) and
+optionally ``lidar`` (ranges in m, beam i at 360 i / B degrees CCW from ahead),
+``pose`` (x, y, yaw) and ``goal`` (x, y), and writes ``action``: an integer in
+0..3 (forward, left, right, stop) or a one-hot of 4. A policy may define
+``reset_episode(info)``; :func:`mjnav.eval.records.run_episode` calls it at every
+reset with ``{"static_map": StaticMap, "spec": TierSpec}``.
+
+:class:`DiscretePolicy` is a small base class for hand-written agents: subclass
+it and implement :meth:`DiscretePolicy.act`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import torch
+from tensordict.nn import TensorDictModuleBase
+
+FORWARD, LEFT, RIGHT, STOP = 0, 1, 2, 3
+"""The paper's four discrete actions (Sec. 3)."""
+
+
+def wrap_angle(angle: float) -> float:
+    """Angle wrapped to [-pi, pi)."""
+    return (angle + math.pi) % (2 * math.pi) - math.pi
+
+
+def beam_angles(n_beams: int) -> np.ndarray:
+    """Body-frame angle (rad) of each LiDAR beam: beam i at 2 pi i / n CCW from ahead."""
+    return np.arange(n_beams) * (2 * math.pi / n_beams)
+
+
+def lidar_points(lidar: np.ndarray, pose: np.ndarray, max_range: float) -> np.ndarray:
+    """World-frame (x, y) of every beam that hit something short of ``max_range``."""
+    angles = beam_angles(len(lidar))
+    hit = lidar < max_range - 1e-6
+    a = angles[hit] + pose[2]
+    r = lidar[hit]
+    return np.stack([pose[0] + r * np.cos(a), pose[1] + r * np.sin(a)], axis=-1)
+
+
+class DiscretePolicy(TensorDictModuleBase):
+    """Base for hand-written agents: ``act`` maps numpy inputs to one action index."""
+
+    in_keys = ["observation", "lidar", "pose", "goal"]
+    out_keys = ["action"]
+
+    def __init__(self):
+        super().__init__()
+
+    def reset_episode(self, info: dict) -> None:
+        """Called at every episode reset with the static map and the tier spec."""
+
+    def act(self, state: np.ndarray, lidar: np.ndarray, pose: np.ndarray, goal: np.ndarray) -> int:
+        """The action for one observation; subclasses implement this."""
+        raise NotImplementedError
+
+    def forward(self, tensordict):
+        """Read the observation keys, write ``action`` (an int64 scalar)."""
+        action = self.act(
+            tensordict["observation"].numpy().astype(np.float64),
+            tensordict["lidar"].numpy().astype(np.float64) if "lidar" in tensordict.keys() else None,
+            tensordict["pose"].numpy().astype(np.float64) if "pose" in tensordict.keys() else None,
+            tensordict["goal"].numpy().astype(np.float64) if "goal" in tensordict.keys() else None,
+        )
+        tensordict.set("action", torch.tensor(int(action), dtype=torch.int64))
+        return tensordict

@@ -1,0 +1,129 @@
+"""Agents by name: the shipped baselines and user plug-ins.
+
+``load_agent("astar", tier)`` returns a shipped agent; ``load_agent("pkg.mod:factory",
+tier)`` imports ``pkg.mod`` (or a file ``path/to/file.py``) and calls
+``factory(tier=tier)``, or ``factory()`` when it takes no ``tier``. The result must
+follow the agent contract of :mod:`mjnav.agents.contract`.
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.util
+import inspect
+import os
+import pathlib
+import sys
+
+from mjnav.errors import MjnavError
+
+SHIPPED_AGENTS = ("astar", "qlearning", "reactive", "dqn")
+"""Shipped agents, in the order the bench reports them."""
+DISPLAY_NAMES = {"astar": "A*", "qlearning": "Q-learning", "reactive": "Traditional (reactive)", "dqn": "DQN"}
+"""Row labels of the results table (the paper's Table 2 names)."""
+
+
+def display_name(name: str) -> str:
+    """Table label of an agent."""
+    return DISPLAY_NAMES.get(name, name)
+
+
+def _load_dqn(tier: str):
+    try:
+        from mjnav.agents import dqn
+    except ModuleNotFoundError as e:
+        if e.name in ("mjnav.agents.dqn",):
+            raise MjnavError("the DQN weights are not available: mjnav.agents.dqn is not installed") from None
+        raise
+    if not hasattr(dqn, "load_policy"):
+        raise MjnavError("the DQN weights are not available: mjnav.agents.dqn has no load_policy()")
+    try:
+        return dqn.load_policy(tier)
+    except MjnavError as e:
+        raise MjnavError(f"the DQN weights are not available for tier {tier!r}: {e}") from None
+    except (FileNotFoundError, OSError) as e:
+        raise MjnavError(f"the DQN weights are not available for tier {tier!r}: {e}") from None
+
+
+def _import_plugin_module(module_name: str):
+    if module_name.endswith(".py"):
+        path = pathlib.Path(module_name)
+        if not path.is_file():
+            raise MjnavError(f"agent plug-in file {module_name!r} does not exist")
+        spec = importlib.util.spec_from_file_location(f"mjnav_plugin_{path.stem}", path)
+        module = importlib.util.module_from_spec(spec)
+        try:
+            spec.loader.exec_module(module)
+        except Exception as e:
+            raise MjnavError(f"agent plug-in {module_name!r} failed to import: {type(e).__name__}: {e}") from None
+        return module
+    # Like ``python -m``: modules under the current directory are importable.
+    if os.getcwd() not in sys.path:
+        sys.path.insert(0, os.getcwd())
+    try:
+        return importlib.import_module(module_name)
+    except ModuleNotFoundError as e:
+        raise MjnavError(f"agent plug-in module {module_name!r} does not import: {e}") from None
+    except Exception as e:
+        raise MjnavError(f"agent plug-in module {module_name!r} failed to import: {type(e).__name__}: {e}") from None
+
+
+def load_plugin(spec: str, tier: str):
+    """Policy from a ``module:factory`` string."""
+    module_name, _, factory_name = spec.rpartition(":")
+    if not module_name or not factory_name:
+        raise MjnavError(f"agent plug-in must look like 'package.module:factory', got {spec!r}")
+    module = _import_plugin_module(module_name)
+    factory = getattr(module, factory_name, None)
+    if factory is None or not callable(factory):
+        raise MjnavError(f"agent plug-in module {module_name!r} has no callable {factory_name!r}")
+    try:
+        params = inspect.signature(factory).parameters
+    except (TypeError, ValueError):
+        params = {}
+    takes_tier = "tier" in params or any(p.kind == p.VAR_KEYWORD for p in params.values())
+    try:
+        policy = factory(tier=tier) if takes_tier else factory()
+    except MjnavError:
+        raise
+    except Exception as e:
+        raise MjnavError(f"agent plug-in factory {spec!r} raised {type(e).__name__}: {e}") from None
+    if policy is None or not callable(policy):
+        raise MjnavError(f"agent plug-in factory {spec!r} returned {type(policy).__name__}, not a policy "
+                         f"(a callable mapping a TensorDict to one with 'action')")
+    return policy
+
+
+def load_agent(name_or_path: str, tier: str):
+    """A policy for a shipped agent name or a ``module:factory`` plug-in, for ``tier``."""
+    if not isinstance(name_or_path, str) or not name_or_path.strip():
+        raise MjnavError(f"agent name must be a non-empty string, got {name_or_path!r}")
+    name = name_or_path.strip()
+    if name == "astar":
+        from mjnav.agents.astar import make_policy
+        return make_policy(tier)
+    if name == "reactive":
+        from mjnav.agents.reactive import make_policy
+        return make_policy(tier)
+    if name == "qlearning":
+        from mjnav.agents.qlearning import make_policy
+        return make_policy(tier)
+    if name == "dqn":
+        return _load_dqn(tier)
+    if ":" in name:
+        return load_plugin(name, tier)
+    raise MjnavError(f"unknown agent {name!r}; shipped agents: {', '.join(SHIPPED_AGENTS)}, "
+                     f"or a plug-in 'package.module:factory'")
+
+
+def available_agents(tier: str) -> tuple[list[str], dict[str, str]]:
+    """Shipped agents that load for ``tier``, and why the others do not."""
+    ok, missing = [], {}
+    for name in SHIPPED_AGENTS:
+        try:
+            load_agent(name, tier)
+        except MjnavError as e:
+            missing[name] = str(e)
+        else:
+            ok.append(name)
+    return ok, missing

@@ -1,0 +1,300 @@
+"""The bench runner: agents x held-out episodes -> records, metrics, tables, plots.
+
+Episodes are independent: each one regenerates its world from its seed and every
+agent resets per episode, so the results do not depend on which process ran
+which episode. With ``workers > 1`` the episodes of each tier are dealt out
+round-robin to worker processes (each builds one environment per tier); records
+are put back in set order, so the output equals that of ``workers=1``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import multiprocessing
+import os
+import pathlib
+import sys
+import tempfile
+import time
+from concurrent.futures import ProcessPoolExecutor
+from typing import Callable, Optional, Sequence
+
+from mjnav.errors import MjnavError
+
+TABLE_COLUMNS = ("Algorithm", "Success Rate (%)", "SPL", "Collision Count", "Navigation Time (s)",
+                 "Timeouts", "Tip-overs")
+"""Columns of the results table: the paper's Table 2, plus the other failure counts."""
+
+
+def run_chunk(tier: str, seeds: Sequence[int], fingerprints: Sequence[str], agents: Sequence[str],
+              on_episode: Optional[Callable[[], None]] = None) -> list[dict]:
+    """Run every agent on the given held-out episodes of one tier, in one process.
+
+    Checks each world's fingerprint against the published set, so a changed
+    generator is caught here as well as by the loader. Returns record dicts in
+    (agent, episode) order.
+    """
+    import mjnav
+    from mjnav.agents.registry import load_agent
+    from mjnav.eval.episodes import benchmark_changed
+    from mjnav.eval.records import run_episode
+    from mjnav.tiers import get_tier
+
+    env = mjnav.make_env(tier, world_seeds=list(seeds))
+    set_id = get_tier(tier).id
+    out = []
+    for agent in agents:
+        policy = load_agent(agent, tier)
+        for seed, expected in zip(seeds, fingerprints):
+            try:
+                record = run_episode(env, policy, agent)
+            except MjnavError:
+                raise
+            except Exception as e:
+                raise MjnavError(f"agent {agent!r} failed on {set_id} world seed {seed}: "
+                                 f"{type(e).__name__}: {e}") from None
+            world = env.task.world
+            if world.seed != seed:
+                raise RuntimeError(f"episode ran world seed {world.seed}, expected {seed}")
+            if world.fingerprint() != expected:
+                raise benchmark_changed(set_id, seed, "fingerprint mismatch")
+            out.append(record.to_dict())
+            if on_episode is not None:
+                on_episode()
+    return out
+
+
+_progress_queue = None
+
+
+def _init_worker(queue) -> None:
+    global _progress_queue
+    _progress_queue = queue
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    import torch
+    torch.set_num_threads(1)
+
+
+def _worker_chunk(tier, seeds, fingerprints, agents):
+    return run_chunk(tier, seeds, fingerprints, agents, on_episode=lambda: _progress_queue.put(1))
+
+
+def run_bench(tiers: Sequence[str], agents: Sequence[str], episodes: int | None = None, workers: int = 1,
+              progress: bool = True) -> dict:
+    """Evaluate ``agents`` on the held-out sets of ``tiers``.
+
+    Args:
+      tiers: tier names.
+      agents: shipped agent names or ``module:factory`` plug-ins.
+      episodes: a prefix of each tier's set; default the whole set.
+      workers: processes to spread the episodes over.
+      progress: show a tqdm progress bar on stderr.
+
+    Returns the results document (see :func:`results_document`).
+    """
+    from mjnav.eval.episodes import load_episode_set
+
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise MjnavError(f"workers must be a positive integer, got {workers!r}")
+    if not agents:
+        raise MjnavError("no agents to evaluate")
+    sets = {tier: load_episode_set(tier, episodes, verify=False) for tier in tiers}
+    total = sum(len(s) for s in sets.values()) * len(agents)
+    bar = None
+    if progress:
+        from tqdm import tqdm
+        bar = tqdm(total=total, desc="mjnav bench", unit="ep", file=sys.stderr)
+    started = time.time()
+    chunks = []  # (tier, episode indices)
+    for tier, episode_set in sets.items():
+        n_workers = min(workers, len(episode_set))
+        for k in range(n_workers):
+            chunks.append((tier, list(range(k, len(episode_set), n_workers))))
+    results = []
+    try:
+        if workers == 1:
+            for tier, idx in chunks:
+                s = sets[tier]
+                results.append(run_chunk(tier, [s.seeds[i] for i in idx], [s.fingerprints[i] for i in idx],
+                                         agents, on_episode=(bar.update if bar is not None else None)))
+        else:
+            ctx = multiprocessing.get_context("spawn")
+            queue = ctx.Queue()
+            with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_worker,
+                                     initargs=(queue,)) as pool:
+                futures = [pool.submit(_worker_chunk, tier, [sets[tier].seeds[i] for i in idx],
+                                       [sets[tier].fingerprints[i] for i in idx], list(agents))
+                           for tier, idx in chunks]
+                while not all(f.done() for f in futures):
+                    try:
+                        queue.get(timeout=0.2)
+                        if bar is not None:
+                            bar.update(1)
+                    except Exception:  # queue.Empty
+                        pass
+                results = [f.result() for f in futures]
+            if bar is not None:
+                bar.n = total
+                bar.refresh()
+    finally:
+        if bar is not None:
+            bar.close()
+    records = _reorder(chunks, results, sets, agents)
+    return results_document(records, sets, agents, workers=workers, wall_time_s=time.time() - started)
+
+
+def _reorder(chunks, results, sets, agents) -> list[dict]:
+    """Records in (tier, agent, set index) order, whatever chunk ran them."""
+    by_key = {}
+    for (tier, idx), chunk_records in zip(chunks, results):
+        per_agent = len(idx)
+        for a, agent in enumerate(agents):
+            for j, i in enumerate(idx):
+                by_key[(tier, agent, i)] = chunk_records[a * per_agent + j]
+    return [by_key[(tier, agent, i)] for tier in sets for agent in agents for i in range(len(sets[tier]))]
+
+
+def _json_safe(value):
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_json_safe(v) for v in value]
+    return value
+
+
+def results_document(records: list[dict], sets: dict, agents: Sequence[str], workers: int = 1,
+                     wall_time_s: float | None = None) -> dict:
+    """Aggregates per tier and agent, the per-episode records and the versions."""
+    from mjnav import __version__
+    from mjnav.eval.metrics import aggregate
+    from mjnav.eval.records import EpisodeRecord
+
+    tiers = {}
+    for tier, episode_set in sets.items():
+        per_agent = {}
+        for agent in agents:
+            recs = [EpisodeRecord(**r) for r in records if r["tier"] == tier and r["agent"] == agent]
+            per_agent[agent] = aggregate(recs)
+        tiers[tier] = {"tier_version": episode_set.version, "episode_set": episode_set.id,
+                       "episodes": len(episode_set), "agents": per_agent}
+    return {
+        "mjnav_version": __version__,
+        "agents": list(agents),
+        "tiers": tiers,
+        "workers": workers,
+        "wall_time_s": None if wall_time_s is None else round(wall_time_s, 2),
+        "records": records,
+    }
+
+
+def write_json_atomic(path, document: dict) -> pathlib.Path:
+    """Write the results as JSON via a temporary file and ``os.replace``: never half-written."""
+    path = pathlib.Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w") as f:
+            json.dump(_json_safe(document), f, indent=1, allow_nan=False)
+            f.write("\n")
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return path
+
+
+def _fmt(value, pattern):
+    return "-" if value is None or (isinstance(value, float) and not math.isfinite(value)) else pattern.format(value)
+
+
+def format_table(document: dict, tier: str) -> str:
+    """The paper's Table 2 for one tier, as aligned text."""
+    from mjnav.agents.registry import display_name
+
+    t = document["tiers"][tier]
+    rows = [TABLE_COLUMNS]
+    for agent, m in t["agents"].items():
+        lo, hi = m["success_rate_ci95"]
+        slo, shi = m["spl_ci95"]
+        rows.append((display_name(agent),
+                     f"{m['success_rate']:.1f} [{lo:.0f}, {hi:.0f}]",
+                     f"{m['spl']:.2f} [{slo:.2f}, {shi:.2f}]",
+                     str(m["collisions"]),
+                     _fmt(m["navigation_time_s"], "{:.1f}"),
+                     str(m["timeouts"]), str(m["tipovers"])))
+    header = (f"Tier {t['episode_set']} ({tier} version {t['tier_version']}), {t['episodes']} held-out episodes; "
+              f"[95% bootstrap CI]")
+    return header + "\n" + _align(rows)
+
+
+def format_tier_success_table(document: dict) -> str:
+    """Success Rate (%) per agent and tier, like the paper's Section 5."""
+    from mjnav.agents.registry import display_name
+
+    tiers = list(document["tiers"])
+    rows = [("Algorithm", *[f"{t} ({document['tiers'][t]['episode_set']})" for t in tiers])]
+    for agent in document["agents"]:
+        rows.append((display_name(agent),
+                     *[f"{document['tiers'][t]['agents'][agent]['success_rate']:.1f}" for t in tiers]))
+    return "Success Rate (%) by tier\n" + _align(rows)
+
+
+def _align(rows) -> str:
+    widths = [max(len(str(r[i])) for r in rows) for i in range(len(rows[0]))]
+    lines = []
+    for k, r in enumerate(rows):
+        lines.append("  ".join(str(c).ljust(w) if i == 0 else str(c).rjust(w) for i, (c, w) in enumerate(zip(r, widths))))
+        if k == 0:
+            lines.append("  ".join("-" * w for w in widths))
+    return "\n".join(lines)
+
+
+def plot_results(document: dict, path) -> pathlib.Path:
+    """Bar charts of SR, SPL, collisions and navigation time per agent (paper Figs 4-6).
+
+    Uses matplotlib's Agg canvas directly, so no global backend is changed.
+    """
+    import numpy as np
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    from mjnav.agents.registry import display_name
+
+    path = pathlib.Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tiers = list(document["tiers"])
+    agents = document["agents"]
+    panels = [("success_rate", "Success Rate (%)"), ("spl", "SPL"),
+              ("collisions", "Collision Count"), ("navigation_time_s", "Navigation Time (s)")]
+    fig = Figure(figsize=(11, 7.5), layout="constrained")
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(2, 2)
+    x = np.arange(len(agents))
+    width = 0.8 / len(tiers)
+    for ax, (key, title) in zip(axes.ravel(), panels):
+        for k, tier in enumerate(tiers):
+            values = [document["tiers"][tier]["agents"][a][key] for a in agents]
+            values = [np.nan if v is None else v for v in values]
+            ax.bar(x + (k - (len(tiers) - 1) / 2) * width, values, width,
+                   label=document["tiers"][tier]["episode_set"])
+        ax.set_title(title)
+        ax.set_xticks(x, [display_name(a) for a in agents], rotation=15)
+        ax.grid(axis="y", alpha=0.3)
+    axes[0, 0].legend()
+    episodes = ", ".join(f"{document['tiers'][t]['episode_set']}: {document['tiers'][t]['episodes']} ep"
+                         for t in tiers)
+    fig.suptitle(f"mjnav bench ({episodes})")
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=path.suffix or ".png", dir=path.parent)
+    os.close(fd)
+    try:
+        fig.savefig(tmp, dpi=110)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return path

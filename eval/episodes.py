@@ -1,0 +1,203 @@
+"""Versioned held-out episode sets and the validation seeds used while training.
+
+A held-out set ``eval/episodes/<tier>-<version>.json`` lists, for each evaluation
+episode, its world seed and the :meth:`World.fingerprint` of the world that seed
+generates (terrain, obstacles, mover paths, start, goal). Episode i takes the
+i-th seed counting up from :data:`mjnav.seeds.BENCHMARK_SEED_BASE` whose world
+generates (a seed whose obstacles cannot be placed is skipped, and the file
+records the seeds actually used). Training draws seeds below
+:data:`mjnav.seeds.TRAIN_SEED_LIMIT` and never meets these.
+
+Loading a set regenerates every world and compares fingerprints. A mismatch means
+the code now builds different worlds for the same tier version: the benchmark
+changed, and the tier's version must be bumped (with a new set written) instead
+of editing a published one.
+
+Write the sets with ``python -m mjnav.eval.episodes --tier all``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import pathlib
+import sys
+from dataclasses import dataclass
+
+from mjnav.errors import MjnavError
+from mjnav.seeds import BENCHMARK_SEED_BASE, VALIDATION_SEED_BASE
+from mjnav.tiers import TIERS, TierSpec, get_tier
+
+EPISODES_DIR = pathlib.Path(__file__).resolve().parent / "episodes"
+"""Where the published sets live."""
+DEFAULT_EPISODES = 100
+"""Episodes per held-out set (issue: 'default 100')."""
+MAX_SEED_SKIPS = 1000
+"""Give up after this many seeds in a row fail to generate a world."""
+
+
+@dataclass(frozen=True)
+class EpisodeSet:
+    """A tier's held-out evaluation episodes."""
+
+    tier: str
+    version: str
+    seeds: tuple[int, ...]
+    fingerprints: tuple[str, ...]
+
+    @property
+    def id(self) -> str:
+        """Versioned id, e.g. ``high-v1``."""
+        return f"{self.tier}-{self.version}"
+
+    def __len__(self) -> int:
+        return len(self.seeds)
+
+    def prefix(self, n: int) -> "EpisodeSet":
+        """The first ``n`` episodes."""
+        return EpisodeSet(self.tier, self.version, self.seeds[:n], self.fingerprints[:n])
+
+
+def _spec(tier: "str | TierSpec") -> TierSpec:
+    return tier if isinstance(tier, TierSpec) else get_tier(tier)
+
+
+def generatable_seeds(tier: "str | TierSpec", base: int, n: int):
+    """The first ``n`` seeds counting up from ``base`` whose worlds generate, with the worlds.
+
+    Returns a list of (seed, World) pairs.
+    """
+    from mjnav.world import generate_world
+
+    spec = _spec(tier)
+    if not isinstance(n, int) or isinstance(n, bool) or n <= 0:
+        raise MjnavError(f"episode count must be a positive integer, got {n!r}")
+    found, seed, skipped = [], base, 0
+    while len(found) < n:
+        try:
+            found.append((seed, generate_world(spec, seed)))
+            skipped = 0
+        except MjnavError:
+            skipped += 1
+            if skipped >= MAX_SEED_SKIPS:
+                raise MjnavError(f"tier {spec.name!r}: {MAX_SEED_SKIPS} seeds in a row from {seed - skipped + 1} "
+                                 f"fail to generate a world") from None
+        seed += 1
+    return found
+
+
+def validation_seeds(tier: str, n: int = 10) -> list[int]:
+    """World seeds of the validation set for evaluation while training.
+
+    Counted up from :data:`mjnav.seeds.VALIDATION_SEED_BASE`, skipping seeds whose
+    world does not generate; disjoint from training and from the held-out sets.
+    """
+    return [seed for seed, _world in generatable_seeds(tier, VALIDATION_SEED_BASE, n)]
+
+
+def set_path(tier: str, version: str | None = None, directory=EPISODES_DIR) -> pathlib.Path:
+    """File of the held-out set of ``tier`` at ``version`` (default: the tier's current one)."""
+    version = version or get_tier(tier).version
+    return pathlib.Path(directory) / f"{tier}-{version}.json"
+
+
+def write_episode_set(tier: str, n: int = DEFAULT_EPISODES, directory=EPISODES_DIR,
+                      overwrite: bool = False) -> pathlib.Path:
+    """Generate and write the held-out set of ``tier`` at its current version.
+
+    Refuses to replace an existing file unless ``overwrite``: a published set is
+    never changed in place.
+    """
+    spec = get_tier(tier)
+    path = set_path(tier, spec.version, directory)
+    if path.exists() and not overwrite:
+        raise MjnavError(f"{path} exists: a published set is not rewritten; bump the tier version "
+                         f"in mjnav/tiers.py to publish a new one")
+    pairs = generatable_seeds(spec, BENCHMARK_SEED_BASE, n)
+    from mjnav import __version__
+    doc = {
+        "tier": spec.name,
+        "version": spec.version,
+        "seed_base": BENCHMARK_SEED_BASE,
+        "mjnav_version": __version__,
+        "episodes": [{"index": i, "world_seed": seed, "fingerprint": world.fingerprint(),
+                      "shortest_path_length": round(world.shortest_path_length, 4)}
+                     for i, (seed, world) in enumerate(pairs)],
+    }
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(json.dumps(doc, indent=1) + "\n")
+    os.replace(tmp, path)
+    return path
+
+
+def load_episode_set(tier: "str | TierSpec", n: int | None = None, verify: bool = True,
+                     directory=EPISODES_DIR) -> EpisodeSet:
+    """Read the held-out set of a tier (its first ``n`` episodes) and check it.
+
+    Args:
+      tier: tier name, or a spec (its name and version pick the file; its numbers
+        regenerate the worlds).
+      n: episodes wanted, a prefix of the set; default all.
+      verify: regenerate each world and compare its fingerprint. The bench runner
+        passes False and compares fingerprints of the worlds it runs instead.
+
+    Raises MjnavError when the file is missing, ``n`` is out of range, or a world
+    no longer matches its fingerprint (the benchmark changed).
+    """
+    spec = _spec(tier)
+    path = set_path(spec.name, spec.version, directory)
+    if not path.is_file():
+        raise MjnavError(f"no held-out episode set for {spec.id} ({path}); write it with "
+                         f"`python -m mjnav.eval.episodes --tier {spec.name}`")
+    doc = json.loads(path.read_text())
+    if doc.get("tier") != spec.name or doc.get("version") != spec.version:
+        raise MjnavError(f"{path} holds {doc.get('tier')}-{doc.get('version')}, not {spec.id}")
+    episodes = doc["episodes"]
+    if n is None:
+        n = len(episodes)
+    if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= len(episodes):
+        raise MjnavError(f"episode count must be an integer in 1..{len(episodes)} for {spec.id}, got {n!r}")
+    episode_set = EpisodeSet(spec.name, spec.version, tuple(int(e["world_seed"]) for e in episodes[:n]),
+                             tuple(str(e["fingerprint"]) for e in episodes[:n]))
+    if verify:
+        from mjnav.world import generate_world
+        for seed, expected in zip(episode_set.seeds, episode_set.fingerprints):
+            try:
+                actual = generate_world(spec, seed).fingerprint()
+            except MjnavError as e:
+                raise benchmark_changed(episode_set.id, seed, f"it no longer generates ({e})") from None
+            if actual != expected:
+                raise benchmark_changed(episode_set.id, seed, f"fingerprint {actual[:12]} != {expected[:12]}")
+    return episode_set
+
+
+def benchmark_changed(set_id: str, seed: int, detail: str) -> MjnavError:
+    """The error for a held-out world that no longer regenerates as published."""
+    tier = set_id.rsplit("-", 1)[0]
+    return MjnavError(
+        f"held-out set {set_id}: world seed {seed} regenerates a different world ({detail}). "
+        f"The benchmark changed: bump the version of tier {tier!r} in mjnav/tiers.py and write a new set "
+        f"with `python -m mjnav.eval.episodes --tier {tier}` instead of editing the published one")
+
+
+def main(argv=None) -> int:
+    """``python -m mjnav.eval.episodes``: write held-out sets."""
+    parser = argparse.ArgumentParser(prog="python -m mjnav.eval.episodes", description="write held-out episode sets")
+    parser.add_argument("--tier", default="all", help="low, medium, high or all (default)")
+    parser.add_argument("--episodes", type=int, default=DEFAULT_EPISODES)
+    parser.add_argument("--overwrite", action="store_true", help="replace an existing file (unpublished sets only)")
+    args = parser.parse_args(argv)
+    tiers = list(TIERS) if args.tier == "all" else [args.tier]
+    try:
+        for tier in tiers:
+            print(write_episode_set(tier, args.episodes, overwrite=args.overwrite))
+    except MjnavError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,150 @@
+"""Benchmark metrics: pure functions of a list of :class:`EpisodeRecord`.
+
+Definitions (paper Sec. 4, Eqs. 3-4):
+
+* Success Rate (%) = 100 * successes / episodes (Eq. 3). An episode succeeds when
+  the robot reaches the goal before colliding, tipping over or timing out.
+* SPL = (1/N) * sum_i S_i * L_i / max(P_i, L_i) (Eq. 4), where
+
+  - L_i (``record.shortest_path_length``) is the shortest collision-free path on
+    the episode's static map with obstacles inflated by the robot's footprint
+    radius: an 8-connected Dijkstra on the inflated grid, then string pulling to
+    an any-angle path so that grid zig-zag does not lengthen it, and never shorter
+    than the straight start-goal line (:func:`mjnav.planning.shortest_path_length`,
+    computed once when the world is generated);
+  - P_i (``record.path_length``) is the planar length the robot actually drove,
+    summed from its pose every control step.
+
+* Collision count: episodes that ended in a collision (paper Table 2).
+* Navigation time (s): mean simulated time of the successful episodes (Table 2);
+  NaN when no episode succeeded.
+
+Confidence intervals are percentile bootstraps over episodes with a fixed seed, so
+the same records always give the same interval.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Sequence
+
+import numpy as np
+
+from mjnav.eval.records import EpisodeRecord
+
+BOOTSTRAP_SAMPLES = 2000
+"""Resamples for the bootstrap confidence intervals (mjnav choice)."""
+BOOTSTRAP_SEED = 0
+"""Seed of the bootstrap resampling, fixed so that intervals are reproducible."""
+
+
+def _check(records: Sequence[EpisodeRecord]) -> Sequence[EpisodeRecord]:
+    if len(records) == 0:
+        raise ValueError("metrics need at least one episode record")
+    return records
+
+
+def success_indicators(records: Sequence[EpisodeRecord]) -> np.ndarray:
+    """S_i per episode as 0/1 floats."""
+    return np.array([1.0 if r.success else 0.0 for r in _check(records)])
+
+
+def spl_terms(records: Sequence[EpisodeRecord]) -> np.ndarray:
+    """Per-episode SPL terms S_i * L_i / max(P_i, L_i)."""
+    terms = []
+    for r in _check(records):
+        if not r.success:
+            terms.append(0.0)
+            continue
+        shortest = float(r.shortest_path_length)
+        if not math.isfinite(shortest) or shortest <= 0:
+            raise ValueError(f"episode with world seed {r.world_seed} succeeded but has L_i = {shortest}")
+        terms.append(shortest / max(float(r.path_length), shortest))
+    return np.array(terms)
+
+
+def success_rate(records: Sequence[EpisodeRecord]) -> float:
+    """Success Rate in percent (paper Eq. 3)."""
+    return float(100.0 * success_indicators(records).mean())
+
+
+def spl(records: Sequence[EpisodeRecord]) -> float:
+    """Success weighted by Path Length (paper Eq. 4), in [0, 1]."""
+    return float(spl_terms(records).mean())
+
+
+def count_outcome(records: Sequence[EpisodeRecord], outcome: str) -> int:
+    """Number of episodes that ended with ``outcome``."""
+    return sum(1 for r in _check(records) if r.outcome == outcome)
+
+
+def collision_count(records: Sequence[EpisodeRecord]) -> int:
+    """Episodes that ended in a collision (paper Table 2, 'Collision Count')."""
+    return count_outcome(records, "collision")
+
+
+def timeout_count(records: Sequence[EpisodeRecord]) -> int:
+    """Episodes that hit the step limit."""
+    return count_outcome(records, "timeout")
+
+
+def tipover_count(records: Sequence[EpisodeRecord]) -> int:
+    """Episodes that ended with the robot tipped over."""
+    return count_outcome(records, "tipped")
+
+
+def mean_navigation_time(records: Sequence[EpisodeRecord]) -> float:
+    """Mean simulated time (s) of the successful episodes; NaN if none succeeded."""
+    times = [r.time_s for r in _check(records) if r.success]
+    return float(np.mean(times)) if times else math.nan
+
+
+def mean_path_length(records: Sequence[EpisodeRecord]) -> float:
+    """Mean driven path length P_i (m) over all episodes."""
+    return float(np.mean([r.path_length for r in _check(records)]))
+
+
+def bootstrap_ci(values: np.ndarray, level: float = 0.95, samples: int = BOOTSTRAP_SAMPLES,
+                 seed: int = BOOTSTRAP_SEED) -> tuple[float, float]:
+    """Percentile bootstrap interval of the mean of per-episode ``values``.
+
+    Episodes are resampled with replacement ``samples`` times using a generator
+    seeded with ``seed``; returns the (lower, upper) quantiles for ``level``.
+    """
+    values = np.asarray(values, float)
+    if values.size == 0:
+        raise ValueError("bootstrap needs at least one value")
+    rng = np.random.default_rng(seed)
+    idx = rng.integers(0, values.size, size=(samples, values.size))
+    means = values[idx].mean(axis=1)
+    alpha = (1.0 - level) / 2.0
+    lo, hi = np.quantile(means, [alpha, 1.0 - alpha])
+    return float(lo), float(hi)
+
+
+def success_rate_ci(records: Sequence[EpisodeRecord], level: float = 0.95) -> tuple[float, float]:
+    """Bootstrap confidence interval of the Success Rate, in percent."""
+    lo, hi = bootstrap_ci(success_indicators(records), level=level)
+    return 100.0 * lo, 100.0 * hi
+
+
+def spl_ci(records: Sequence[EpisodeRecord], level: float = 0.95) -> tuple[float, float]:
+    """Bootstrap confidence interval of SPL."""
+    return bootstrap_ci(spl_terms(records), level=level)
+
+
+def aggregate(records: Sequence[EpisodeRecord]) -> dict:
+    """Every metric of one agent on one episode set, as a plain-JSON dict."""
+    _check(records)
+    return {
+        "episodes": len(records),
+        "success_rate": success_rate(records),
+        "success_rate_ci95": list(success_rate_ci(records)),
+        "spl": spl(records),
+        "spl_ci95": list(spl_ci(records)),
+        "collisions": collision_count(records),
+        "timeouts": timeout_count(records),
+        "tipovers": tipover_count(records),
+        "navigation_time_s": mean_navigation_time(records),
+        "mean_path_length_m": mean_path_length(records),
+    }

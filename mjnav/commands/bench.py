@@ -1,0 +1,101 @@
+"""``mjnav bench``: evaluate agents on the held-out episode sets and print Table 2."""
+
+from __future__ import annotations
+
+import sys
+import time
+
+from mjnav.errors import MjnavError
+
+TIER_CHOICES = ("low", "medium", "high", "all")
+
+
+def add_parser(subparsers) -> None:
+    """Register ``mjnav bench``."""
+    p = subparsers.add_parser(
+        "bench", help="evaluate agents on the held-out episodes (the paper's Table 2)",
+        description="Evaluate agents on a tier's versioned held-out episode set and print a table like "
+                    "the paper's Table 2. Agents: astar, qlearning, reactive, dqn, or a plug-in "
+                    "'package.module:factory'.")
+    p.add_argument("--tier", default="high", help="low, medium, high or all (default: high)")
+    p.add_argument("--agents", default=None,
+                   help="comma-separated agents (default: every shipped agent that is available)")
+    p.add_argument("--agent", dest="agents_single", default=None, help="one agent (same as --agents NAME)")
+    p.add_argument("--episodes", default=None, help="evaluate the first N episodes of each set (default: all)")
+    p.add_argument("--json", default=None, help="write aggregate results and per-episode records here")
+    p.add_argument("--plot", default=None, help="write bar charts of SR, SPL, collisions and time here")
+    p.add_argument("--workers", default="1", help="processes to spread the episodes over (default: 1)")
+    p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+
+
+def _positive_int(text, what: str) -> int:
+    try:
+        value = int(str(text))
+    except ValueError:
+        raise MjnavError(f"{what} must be a positive integer, got {text!r}") from None
+    if value < 1:
+        raise MjnavError(f"{what} must be a positive integer, got {text!r}")
+    return value
+
+
+def run(args) -> int:
+    """Run the bench and print the tables."""
+    from mjnav.agents.registry import SHIPPED_AGENTS, available_agents, load_agent
+    from mjnav.eval import bench
+    from mjnav.tiers import TIERS
+
+    if args.tier not in TIER_CHOICES:
+        raise MjnavError(f"unknown tier {args.tier!r}; valid: {', '.join(TIER_CHOICES)}")
+    tiers = list(TIERS) if args.tier == "all" else [args.tier]
+    episodes = None if args.episodes is None else _positive_int(args.episodes, "--episodes")
+    workers = _positive_int(args.workers, "--workers")
+    requested = args.agents if args.agents is not None else args.agents_single
+    if requested is not None:
+        agents = [a.strip() for a in requested.split(",") if a.strip()]
+        if not agents:
+            raise MjnavError("--agents needs at least one agent name")
+        for agent in agents:
+            for tier in tiers:
+                load_agent(agent, tier)  # fail here, before any worker starts
+    else:
+        agents = []
+        per_tier = [available_agents(t) for t in tiers]
+        for name in SHIPPED_AGENTS:
+            missing = [m[name] for _ok, m in per_tier if name in m]
+            if missing:
+                print(f"note: skipping {name}: {missing[0]}", file=sys.stderr)
+            else:
+                agents.append(name)
+    if args.json is not None and not str(args.json).strip():
+        raise MjnavError("--json needs a file path")
+    import torch
+    torch.set_num_threads(1)
+
+    started = time.time()
+    document = bench.run_bench(tiers, agents, episodes=episodes, workers=workers,
+                               progress=not args.no_progress)
+    document["command"] = "mjnav bench " + " ".join(_argv_of(args))
+    for tier in tiers:
+        print(bench.format_table(document, tier))
+        print()
+    if len(tiers) > 1:
+        print(bench.format_tier_success_table(document))
+        print()
+    if args.json:
+        print(f"results: {bench.write_json_atomic(args.json, document)}")
+    if args.plot:
+        print(f"plot: {bench.plot_results(document, args.plot)}")
+    print(f"mjnav bench: {len(agents)} agent(s) x {sum(d['episodes'] for d in document['tiers'].values())} "
+          f"episodes in {time.time() - started:.1f} s with {workers} worker(s)")
+    return 0
+
+
+def _argv_of(args) -> list[str]:
+    out = [f"--tier {args.tier}"]
+    if args.agents or args.agents_single:
+        out.append(f"--agents {args.agents or args.agents_single}")
+    for flag in ("episodes", "json", "plot"):
+        if getattr(args, flag) is not None:
+            out.append(f"--{flag} {getattr(args, flag)}")
+    out.append(f"--workers {args.workers}")
+    return out

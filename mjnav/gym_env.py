@@ -1,0 +1,99 @@
+"""The navigation task as a Gymnasium environment.
+
+Importing this module registers one id per tier and version,
+``mjnav/Navigate-<tier>-<version>`` (e.g. ``mjnav/Navigate-high-v1``). ``import
+mjnav`` alone registers nothing (no import-time side effects); either import this
+module first or let Gymnasium import it through the module-prefixed id::
+
+    gymnasium.make("mjnav.gym_env:mjnav/Navigate-high-v1")
+
+Observation: a Dict of ``state`` (Box(-1, 1, (12,)), the task's state vector) and
+``lidar`` (Box(0, max_range, (B,)), the scan in m). Action: Discrete(4), 0
+forward, 1 left, 2 right, 3 stop. ``terminated`` on goal, collision or tip-over,
+``truncated`` at the step limit. ``info`` carries ``outcome``, ``reward_terms``
+(the six named terms; they sum to the reward), ``path_length``,
+``shortest_path_length``, ``world_seed``, ``pose`` and ``goal``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from mjnav.tiers import TIERS
+
+ENV_IDS = {name: f"mjnav/Navigate-{name}-{spec.version}" for name, spec in TIERS.items()}
+"""Gymnasium id of each tier."""
+
+
+class NavigateEnv(gym.Env):
+    """One mjnav world of a tier behind Gymnasium's API."""
+
+    metadata = {"render_modes": []}
+
+    def __init__(self, tier: str = "medium", **overrides: Any):
+        from mjnav.env import make_env
+
+        self._env = make_env(tier, seed=0, **overrides)
+        spec = self._env.task.spec
+        self.tier_spec = spec
+        self.observation_space = spaces.Dict({
+            "state": spaces.Box(-1.0, 1.0, shape=(12,), dtype=np.float32),
+            "lidar": spaces.Box(0.0, spec.lidar.max_range, shape=(spec.lidar.beams,), dtype=np.float32),
+        })
+        self.action_space = spaces.Discrete(4)
+
+    def _observation(self, timestep) -> dict:
+        obs = timestep.observation
+        return {"state": np.asarray(obs["state"], np.float32), "lidar": np.asarray(obs["lidar"], np.float32)}
+
+    def _info(self, timestep) -> dict:
+        task = self._env.task
+        world = task.world
+        return {
+            "outcome": task.outcome,
+            "reward_terms": dict(task.reward_terms),
+            "path_length": float(task.path_length),
+            "shortest_path_length": float(world.shortest_path_length),
+            "world_seed": int(world.seed),
+            "pose": np.asarray(timestep.observation["pose"], np.float64),
+            "goal": np.asarray(timestep.observation["goal"], np.float64),
+        }
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        """Start an episode on a new world; ``seed`` reseeds the world draws."""
+        super().reset(seed=seed)
+        if seed is not None:
+            from mjnav.env import check_seed
+            self._env.random_state.seed(check_seed(seed))
+        timestep = self._env.reset()
+        return self._observation(timestep), self._info(timestep)
+
+    def step(self, action):
+        """Apply one of the four discrete actions for one 0.1 s control step."""
+        timestep = self._env.step(int(action))
+        last = timestep.last()
+        terminated = bool(last and timestep.discount == 0.0)
+        truncated = bool(last and not terminated)
+        return self._observation(timestep), float(timestep.reward), terminated, truncated, self._info(timestep)
+
+    def close(self):
+        """Release the simulator (safe to call twice)."""
+        if self._env is not None:
+            self._env.close()
+            self._env = None
+
+
+def register_envs() -> list[str]:
+    """Register every tier's id with Gymnasium (idempotent); returns the ids."""
+    for name, env_id in ENV_IDS.items():
+        if env_id not in gym.registry:
+            gym.register(id=env_id, entry_point="mjnav.gym_env:NavigateEnv",
+                         kwargs={"tier": name}, max_episode_steps=None)
+    return list(ENV_IDS.values())
+
+
+register_envs()

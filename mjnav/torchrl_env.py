@@ -1,0 +1,187 @@
+"""The navigation task as a TorchRL environment, one or many worlds per call.
+
+TorchRL's ``DMControlWrapper`` refuses composer environments (FACTS.md, TorchRL),
+so this is a small ``EnvBase`` over ``mjnav.make_env``. With ``num_envs > 1`` it
+holds that many composer environments in one process and steps them all in one
+call: the TensorDict bookkeeping (~400 us per call, FACTS.md) is then paid once
+per batch instead of once per world. Each world resets on its own when its
+episode ends (the collector passes a ``_reset`` mask).
+
+Keys (shapes per world; a batched env prepends ``num_envs``):
+  observation          float32 (12,)   the task's ``state`` vector
+  lidar                float32 (B,)    the full scan in m
+  action               int64   ()      0 forward, 1 left, 2 right, 3 stop
+  reward               float32 (1,)
+  done / terminated / truncated  bool (1,)   terminated on goal, collision or
+                                       tip-over (discount 0); truncated at the
+                                       step limit (discount 1)
+  success / collision / tipped   bool (1,)   the step's outcome flags
+  reward_terms/<name>  float32 (1,)    the six named terms; they sum to reward
+  path_length          float32 (1,)    P_i so far this episode, m
+  shortest_path_length float32 (1,)    L_i of the current world, m
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+import torch
+from tensordict import TensorDict, TensorDictBase
+from torchrl.data import Bounded, Categorical, Composite, Unbounded
+from torchrl.envs import EnvBase
+
+from mjnav.env import check_seed, make_env
+from mjnav.errors import MjnavError
+
+OUTCOME_FLAGS = ("success", "collision", "tipped")
+REWARD_TERMS = ("goal", "collision", "tipover", "time", "progress", "turn_reversal")
+
+
+def _world_seed(seed: int, index: int) -> int:
+    """Seed of world ``index``'s random state: distinct streams per world."""
+    return int(np.random.SeedSequence([seed, index]).generate_state(1)[0])
+
+
+class NavigationEnv(EnvBase):
+    """``num_envs`` independent mjnav worlds of one tier behind TorchRL's API.
+
+    ``num_envs == 1`` gives an unbatched env (``batch_size == ()``), as TorchRL's
+    own wrappers do; ``num_envs > 1`` gives ``batch_size == (num_envs,)``.
+    """
+
+    def __init__(self, tier: str = "medium", seed: int = 0, num_envs: int = 1, **overrides: Any):
+        if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
+            raise MjnavError(f"num_envs must be a positive integer, got {num_envs!r}")
+        seed = check_seed(seed)
+        batch_size = torch.Size([]) if num_envs == 1 else torch.Size([num_envs])
+        super().__init__(batch_size=batch_size, device="cpu")
+        self.num_envs = num_envs
+        self.tier = tier
+        self._envs = [make_env(tier, seed=_world_seed(seed, i), **overrides) for i in range(num_envs)]
+        spec = self._envs[0].task.spec
+        self.tier_spec = spec
+        beams = spec.lidar.beams
+        bs = tuple(batch_size)
+        flag = lambda: Categorical(2, shape=(*bs, 1), dtype=torch.bool)  # noqa: E731
+        scalar = lambda: Unbounded(shape=(*bs, 1), dtype=torch.float32)  # noqa: E731
+        self.observation_spec = Composite(
+            observation=Bounded(-1.0, 1.0, shape=(*bs, 12), dtype=torch.float32),
+            lidar=Bounded(0.0, spec.lidar.max_range, shape=(*bs, beams), dtype=torch.float32),
+            success=flag(), collision=flag(), tipped=flag(),
+            reward_terms=Composite({name: scalar() for name in REWARD_TERMS}, shape=bs),
+            path_length=scalar(), shortest_path_length=scalar(),
+            shape=bs,
+        )
+        self.action_spec = Categorical(4, shape=bs, dtype=torch.int64)
+        self.reward_spec = Unbounded(shape=(*bs, 1), dtype=torch.float32)
+        self.done_spec = Composite(done=flag(), terminated=flag(), truncated=flag(), shape=bs)
+        n = num_envs
+        # Host-side buffers, one row per world, turned into tensors once per call.
+        self._obs = np.zeros((n, 12), np.float32)
+        self._lidar = np.zeros((n, beams), np.float32)
+        self._flags = np.zeros((n, 3), bool)
+        self._terms = np.zeros((n, len(REWARD_TERMS)), np.float32)
+        self._lengths = np.zeros((n, 2), np.float32)
+        self._reward = np.zeros((n, 1), np.float32)
+        self._done = np.zeros((n, 3), bool)  # done, terminated, truncated
+        self.sim_seconds = 0.0
+        """Wall time spent inside the composer environments (physics, LiDAR, world
+        generation), as opposed to TorchRL bookkeeping; read by the perf report."""
+
+    # ---- helpers -------------------------------------------------------------
+    @property
+    def worlds(self):
+        """The underlying dm_env composer environments, one per world."""
+        return self._envs
+
+    def _record(self, i: int, timestep, stepped: bool):
+        env = self._envs[i]
+        task = env.task
+        obs = timestep.observation
+        self._obs[i] = obs["state"]
+        self._lidar[i] = obs["lidar"]
+        self._lengths[i] = (task.path_length, task.world.shortest_path_length)
+        if stepped:
+            outcome = task.outcome
+            self._flags[i] = (outcome == "success", outcome == "collision", outcome == "tipped")
+            self._terms[i] = [task.reward_terms[k] for k in REWARD_TERMS]
+            self._reward[i, 0] = timestep.reward
+            last = timestep.last()
+            terminated = last and timestep.discount == 0.0
+            self._done[i] = (last, terminated, last and not terminated)
+        else:
+            self._flags[i] = False
+            self._terms[i] = 0.0
+            self._reward[i, 0] = 0.0
+            self._done[i] = False
+
+    def _as_td(self, with_reward: bool) -> TensorDictBase:
+        shape = self.batch_size
+
+        def t(a):
+            x = torch.from_numpy(a.copy())
+            return x.reshape(*shape, *x.shape[1:]) if shape else x[0]
+
+        flags, done, lengths, terms = t(self._flags), t(self._done), t(self._lengths), t(self._terms)
+        data = {
+            "observation": t(self._obs),
+            "lidar": t(self._lidar),
+            "success": flags[..., 0:1], "collision": flags[..., 1:2], "tipped": flags[..., 2:3],
+            "reward_terms": TensorDict({k: terms[..., j:j + 1] for j, k in enumerate(REWARD_TERMS)},
+                                       batch_size=shape),
+            "path_length": lengths[..., 0:1], "shortest_path_length": lengths[..., 1:2],
+            "done": done[..., 0:1], "terminated": done[..., 1:2], "truncated": done[..., 2:3],
+        }
+        if with_reward:
+            data["reward"] = t(self._reward)
+        return TensorDict(data, batch_size=shape)
+
+    # ---- EnvBase hooks -------------------------------------------------------
+    def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
+        mask = None
+        if tensordict is not None and "_reset" in tensordict.keys():
+            mask = tensordict.get("_reset").reshape(-1).numpy()
+        start = time.perf_counter()
+        for i, env in enumerate(self._envs):
+            if mask is None or mask[i]:
+                self._record(i, env.reset(), stepped=False)
+            else:
+                # Worlds not being reset keep their state; report it unchanged
+                # with done cleared, as TorchRL expects from a reset.
+                self._done[i] = False
+        self.sim_seconds += time.perf_counter() - start
+        return self._as_td(with_reward=False)
+
+    def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
+        actions = tensordict.get("action").reshape(-1).tolist()
+        start = time.perf_counter()
+        for i, env in enumerate(self._envs):
+            self._record(i, env.step(int(actions[i])), stepped=True)
+        self.sim_seconds += time.perf_counter() - start
+        return self._as_td(with_reward=True)
+
+    def _set_seed(self, seed: int | None) -> None:
+        seed = 0 if seed is None else check_seed(int(seed))
+        for i, env in enumerate(self._envs):
+            env.random_state.seed(_world_seed(seed, i))
+
+    def close(self, *, raise_if_closed: bool = True):  # noqa: D102
+        for env in self._envs:
+            env.close()
+        self._envs = []
+        super().close(raise_if_closed=raise_if_closed)
+
+
+def make_torchrl_env(tier: str = "medium", seed: int = 0, num_envs: int = 1, **overrides: Any) -> NavigationEnv:
+    """A TorchRL environment over ``num_envs`` worlds of ``tier``.
+
+    Args:
+      tier: "low", "medium" or "high".
+      seed: seeds every world's random state (world ``i`` gets its own stream
+        derived from ``(seed, i)``), which draws each reset's world seed.
+      num_envs: worlds stepped per call; 1 gives an unbatched env.
+      **overrides: TierSpec fields, as for ``mjnav.make_env``.
+    """
+    return NavigationEnv(tier, seed=seed, num_envs=num_envs, **overrides)

@@ -1,0 +1,87 @@
+"""`mjnav bench`: tables, JSON, plots, workers, and clear errors for bad input."""
+
+import json
+
+import pytest
+
+from mjnav.cli import main
+
+
+def bench(capsys, *args):
+    rc = main(["bench", "--no-progress", *args])
+    out = capsys.readouterr()
+    return rc, out.out, out.err
+
+
+def test_bench_table_json_and_plot(tmp_path, capsys):
+    results, plot = tmp_path / "results.json", tmp_path / "plot.png"
+    rc, out, _ = bench(capsys, "--tier", "low", "--agents", "reactive,examples.my_agent:make_policy",
+                       "--episodes", "2", "--json", str(results), "--plot", str(plot))
+    assert rc == 0
+    assert "Tier low-v1" in out and "2 held-out episodes" in out
+    for column in ("Algorithm", "Success Rate (%)", "SPL", "Collision Count", "Navigation Time (s)"):
+        assert column in out
+    assert "Traditional (reactive)" in out and "examples.my_agent:make_policy" in out
+    doc = json.loads(results.read_text())
+    assert doc["tiers"]["low"]["tier_version"] == "v1" and doc["tiers"]["low"]["episodes"] == 2
+    assert len(doc["records"]) == 4 and doc["mjnav_version"]
+    assert doc["agents"] == ["reactive", "examples.my_agent:make_policy"]
+    assert plot.stat().st_size > 1000 and not list(tmp_path.glob(".*"))
+
+
+@pytest.mark.slow
+def test_workers_2_equals_workers_1(tmp_path, capsys):
+    docs = []
+    for workers in ("1", "2"):
+        path = tmp_path / f"w{workers}.json"
+        rc, _, _ = bench(capsys, "--tier", "all", "--agents", "astar,qlearning", "--episodes", "3",
+                         "--workers", workers, "--json", str(path))
+        assert rc == 0
+        docs.append(json.loads(path.read_text()))
+    one, two = docs
+    assert one["records"] == two["records"]
+    assert one["tiers"] == two["tiers"]
+
+
+def test_tier_all_adds_success_rate_table(capsys):
+    rc, out, _ = bench(capsys, "--tier", "all", "--agents", "reactive", "--episodes", "1")
+    assert rc == 0
+    assert "Success Rate (%) by tier" in out
+    for tier in ("low-v1", "medium-v1", "high-v1"):
+        assert tier in out
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--tier", "extreme"], "unknown tier 'extreme'"),
+    (["--agents", "nope"], "unknown agent 'nope'"),
+    (["--agents", "no_such_pkg.mod:make_policy"], "does not import"),
+    (["--agents", "examples.my_agent:nothing"], "has no callable"),
+    (["--episodes", "0"], "--episodes must be a positive integer"),
+    (["--episodes", "abc"], "--episodes must be a positive integer"),
+    (["--episodes", "100000", "--agents", "reactive"], "episode count must be an integer in 1..100"),
+    (["--workers", "0"], "--workers must be a positive integer"),
+    (["--agents", ","], "at least one agent"),
+])
+def test_bad_inputs_fail_clearly(capsys, args, message):
+    rc, _, err = bench(capsys, "--tier", "low", *args) if "--tier" not in args else bench(capsys, *args)
+    assert rc != 0
+    assert message in err
+    assert err.count("\n") == 1  # one line, no traceback
+
+
+def test_policy_without_action_fails_clearly(tmp_path, capsys):
+    plugin = tmp_path / "silent_agent.py"
+    plugin.write_text("def make_policy(tier):\n    return lambda td: td\n")
+    rc, _, err = bench(capsys, "--tier", "low", "--agents", f"{plugin}:make_policy", "--episodes", "1")
+    assert rc == 2 and "wrote no 'action'" in err
+
+
+def test_workers_2_equals_workers_1_small(tmp_path, capsys):
+    docs = []
+    for workers in ("1", "2"):
+        path = tmp_path / f"w{workers}.json"
+        rc, _, _ = bench(capsys, "--tier", "low", "--agents", "reactive", "--episodes", "2",
+                         "--workers", workers, "--json", str(path))
+        assert rc == 0
+        docs.append(json.loads(path.read_text()))
+    assert docs[0]["records"] == docs[1]["records"]

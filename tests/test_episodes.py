@@ -1,0 +1,78 @@
+"""Held-out episode sets: versioned, fingerprinted, disjoint from training and validation."""
+
+import json
+
+import pytest
+
+import mjnav
+from mjnav.errors import MjnavError
+from mjnav.eval import episodes
+from mjnav.seeds import BENCHMARK_SEED_BASE, TRAIN_SEED_LIMIT, VALIDATION_SEED_BASE
+from mjnav.tiers import get_tier
+
+TIERS = tuple(mjnav.TIERS)
+
+
+def test_validation_seeds():
+    seeds = episodes.validation_seeds("medium", 3)
+    assert seeds == episodes.validation_seeds("medium", 3)
+    assert len(seeds) == 3 and all(type(s) is int for s in seeds)
+    assert all(s >= VALIDATION_SEED_BASE for s in seeds)
+    with pytest.raises(MjnavError):
+        episodes.validation_seeds("medium", 0)
+
+
+@pytest.mark.parametrize("tier", TIERS)
+def test_shipped_set_is_versioned_and_disjoint(tier):
+    spec = get_tier(tier)
+    path = episodes.set_path(tier)
+    assert path.name == f"{spec.id}.json"
+    doc = json.loads(path.read_text())
+    assert doc["tier"] == tier and doc["version"] == spec.version
+    assert len(doc["episodes"]) == episodes.DEFAULT_EPISODES
+    seeds = [e["world_seed"] for e in doc["episodes"]]
+    assert len(set(seeds)) == len(seeds)
+    assert min(seeds) >= BENCHMARK_SEED_BASE > TRAIN_SEED_LIMIT
+    assert max(seeds) < VALIDATION_SEED_BASE
+    # The first few worlds still regenerate as published.
+    assert len(episodes.load_episode_set(tier, 3)) == 3
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("tier", TIERS)
+def test_shipped_set_fully_regenerates(tier):
+    assert len(episodes.load_episode_set(tier)) == episodes.DEFAULT_EPISODES
+
+
+def test_fingerprint_check_catches_a_changed_world(tmp_path):
+    path = episodes.write_episode_set("low", 2, directory=tmp_path)
+    assert len(episodes.load_episode_set("low", directory=tmp_path)) == 2
+    # Same tier name and version, different numbers: the generator now builds other worlds.
+    changed = get_tier("low", n_static=4)
+    with pytest.raises(MjnavError, match="benchmark changed.*bump the version"):
+        episodes.load_episode_set(changed, directory=tmp_path)
+    # A tampered file is caught the same way.
+    doc = json.loads(path.read_text())
+    doc["episodes"][1]["fingerprint"] = "0" * 64
+    path.write_text(json.dumps(doc))
+    with pytest.raises(MjnavError, match="world seed .* regenerates a different world"):
+        episodes.load_episode_set("low", directory=tmp_path)
+    # Only the first episode is asked for: it still matches.
+    assert len(episodes.load_episode_set("low", 1, directory=tmp_path)) == 1
+
+
+def test_published_set_is_not_rewritten(tmp_path):
+    episodes.write_episode_set("low", 1, directory=tmp_path)
+    with pytest.raises(MjnavError, match="bump the tier version"):
+        episodes.write_episode_set("low", 1, directory=tmp_path)
+
+
+def test_bad_requests(tmp_path):
+    with pytest.raises(MjnavError, match="no held-out episode set"):
+        episodes.load_episode_set("low", directory=tmp_path)
+    with pytest.raises(MjnavError, match="episode count"):
+        episodes.load_episode_set("low", 0, verify=False)
+    with pytest.raises(MjnavError, match="episode count"):
+        episodes.load_episode_set("low", 10_000, verify=False)
+    with pytest.raises(MjnavError, match="unknown tier"):
+        episodes.load_episode_set("extreme")
