@@ -192,19 +192,10 @@ def results_document(records: list[dict], sets: dict, agents: Sequence[str], wor
 
 def write_json_atomic(path, document: dict) -> pathlib.Path:
     """Write the results as JSON via a temporary file and ``os.replace``: never half-written."""
-    path = pathlib.Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w") as f:
-            json.dump(_json_safe(document), f, indent=1, allow_nan=False)
-            f.write("\n")
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
+    from mjnav.io import write_bytes_atomic
+
+    text = json.dumps(_json_safe(document), indent=1, allow_nan=False) + "\n"
+    return write_bytes_atomic(path, text.encode())
 
 
 def _fmt(value, pattern):
