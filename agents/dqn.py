@@ -552,7 +552,6 @@ def train(cfg: DQNConfig | None = None, out_dir: "str | Path | None" = None, res
     start_frames = trainer.frames
     sim_start = trainer.env.sim_seconds  # the collector's constructor already reset the worlds
     wall_start = time.perf_counter()
-    last_ckpt_episode = trainer.episodes
     bar = tqdm(total=cfg.episodes, initial=min(trainer.episodes, cfg.episodes), disable=not progress,
                unit="ep", dynamic_ncols=True, desc=f"dqn {cfg.tier}")
     postfix = {}
@@ -648,14 +647,12 @@ def train(cfg: DQNConfig | None = None, out_dir: "str | Path | None" = None, res
                     or (time_limit_s is not None and time.perf_counter() - wall_start >= time_limit_s))
             if ckpt_due or done_training or stop:
                 save_checkpoint()
-                last_ckpt_episode = trainer.episodes
             bar.set_postfix(postfix, refresh=False)
             if stop:
                 break
     finally:
         bar.close()
         collector.shutdown()
-    del last_ckpt_episode
     wall = time.perf_counter() - wall_start
     summary = {
         "episodes": trainer.episodes, "frames": trainer.frames, "updates": trainer.updates,
