@@ -42,6 +42,8 @@ OUTCOMES = ("success", "collision", "tipped", "timeout")
 REWARD_TERMS = ("goal", "collision", "tipover", "time", "progress", "turn_reversal")
 _REVERSALS = {(1, 2), (2, 1)}
 _SENSOR_OFF = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
+CONTACT_CHECK_MARGIN = 0.15
+"""Slack (m) added to the reach + closing distance that gates the per-substep collision check."""
 
 
 class Navigate(composer.Task):
@@ -60,6 +62,9 @@ class Navigate(composer.Task):
         self._freejoint = self._arena.attach_robot(self._robot).freejoint
         self.set_timesteps(control_timestep=spec.control_dt, physics_timestep=spec.physics_dt)
         self._scan_processor = ScanProcessor(spec.lidar)
+        closing_speed = spec.robot.max_linear_speed + spec.moving_speed[1]
+        self._contact_check_range = spec.robot.footprint_radius + closing_speed * spec.control_dt + CONTACT_CHECK_MARGIN
+        self._contact_check_needed = True
         self._wheel_targets = np.array([twist_to_wheel_speeds(v, w, spec.robot) for v, w in spec.actions.twists()])
         self._world_seeds = None if world_seeds is None else [int(s) for s in world_seeds]
         self._resets = 0
@@ -74,6 +79,7 @@ class Navigate(composer.Task):
             obs = observable.Generic(lambda physics, key=key: self._obs[key])
             obs.enabled = True
             obs.update_interval = spec.n_substeps
+            obs.buffer_size = 1
             self._observables[key] = obs
         self.reward_terms = dict.fromkeys(REWARD_TERMS, 0.0)
         self.outcome: str | None = None
@@ -212,8 +218,9 @@ class Navigate(composer.Task):
             self._data.mocap_pos[:self._n_movers] = self._mover_traj[min(self._substep, self._last_sample)]
 
     def after_substep(self, physics, random_state):
-        # Checked every substep so that a brief brush with a mover is not missed.
-        if not self._collided and self._data.ncon:
+        # Checked every substep, so that a brief brush with a mover is not missed,
+        # whenever the last scan put an obstacle within reach of this control step.
+        if self._contact_check_needed and not self._collided and self._data.ncon:
             codes = self._geom_code[self._data.contact.geom]
             self._collided = bool((codes[:, 0] + codes[:, 1] == 3).any())
 
@@ -267,7 +274,14 @@ class Navigate(composer.Task):
         model.opt.disableflags &= ~_SENSOR_OFF
         mujoco.mj_sensorPos(model, data)
         model.opt.disableflags |= _SENSOR_OFF
-        return self._scan_processor.scan(data.sensordata[self._scan_slice], self._noise_rng)
+        raw = data.sensordata[self._scan_slice]
+        # Broadphase for the per-substep collision check, from the noiseless scan:
+        # every obstacle is a vertical prism taller than the scan plane, so if none
+        # is within the robot's reach plus the largest closing distance of one
+        # control step, no robot/obstacle contact can start before the next scan.
+        hits = raw[raw >= 0]
+        self._contact_check_needed = bool(hits.size) and float(hits.min()) < self._contact_check_range
+        return self._scan_processor.scan(raw, self._noise_rng)
 
     def _update_observation(self):
         spec, data = self._spec, self._data

@@ -214,3 +214,44 @@ def test_timeout_is_truncation(tier):
     for _ in range(5):
         ts = env.step(3)
     assert ts.last() and env.task.outcome == "timeout" and ts.discount == 1.0
+
+
+def test_moving_obstacle_hitting_a_standing_robot_is_a_collision(tier):
+    spec = mjnav.get_tier(tier)
+    env = mjnav.make_env(tier, seed=0, **{**EMPTY, "n_moving": 1})
+    env.reset()
+    place_robot(env, 0.0, 0.0, 0.0)
+    task = env.task
+    # Re-aim the mover: from 3 m ahead straight through the robot at the tier's top speed.
+    speed = spec.moving_speed[1]
+    t = np.arange(len(task._mover_traj)) * spec.physics_dt
+    x = 3.0 - speed * (t - t[task._substep])
+    task._mover_traj[:, 0, 0] = x
+    task._mover_traj[:, 0, 1] = 0.0
+    for _ in range(60):
+        ts = env.step(3)
+        if ts.last():
+            break
+    assert task.outcome == "collision"
+    assert ts.discount == 0.0
+
+
+def test_collision_broadphase_changes_nothing(tier):
+    """Gating the per-substep contact check by the scan gives the same episodes as checking always."""
+    def episodes(always_check):
+        env = mjnav.make_env(tier, seed=21)
+        if always_check:
+            env.task._contact_check_range = float("inf")
+        rng = np.random.default_rng(5)
+        out = []
+        env.reset()
+        for _ in range(300):
+            ts = env.step(int(rng.choice(4, p=[0.7, 0.1, 0.1, 0.1])))
+            if ts.last():
+                out.append((env.task.outcome, env.task.step_count))
+                env.reset()
+        return out
+
+    gated, always = episodes(False), episodes(True)
+    assert gated == always
+    assert any(outcome == "collision" for outcome, _ in always)
