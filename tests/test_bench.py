@@ -85,3 +85,19 @@ def test_workers_2_equals_workers_1_small(tmp_path, capsys):
         assert rc == 0
         docs.append(json.loads(path.read_text()))
     assert docs[0]["records"] == docs[1]["records"]
+
+
+def test_bench_videos_need_a_directory():
+    from mjnav.cli import main
+    assert main(["bench", "--tier", "low", "--agents", "reactive", "--episodes", "1", "--videos", "2"]) == 2
+
+
+@pytest.mark.slow
+def test_bench_records_the_scored_episode(tmp_path, capsys):
+    from mjnav.cli import main
+    assert main(["bench", "--tier", "low", "--agents", "reactive", "--episodes", "1", "--no-progress",
+                 "--video-dir", str(tmp_path), "--videos", "1"]) == 0
+    out = capsys.readouterr().out
+    video = tmp_path / "low_reactive_ep000.mp4"
+    assert video.is_file() and video.stat().st_size > 10_000
+    assert "video:" in out and "differs" not in out

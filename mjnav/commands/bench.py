@@ -26,6 +26,8 @@ def add_parser(subparsers) -> None:
     p.add_argument("--plot", default=None, help="write bar charts of SR, SPL, collisions and time here")
     p.add_argument("--workers", default="1", help="processes to spread the episodes over (default: 1)")
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    from mjnav.render import add_video_arguments
+    add_video_arguments(p)
 
 
 def _positive_int(text, what: str) -> int:
@@ -68,6 +70,8 @@ def run(args) -> int:
                 agents.append(name)
     if args.json is not None and not str(args.json).strip():
         raise MjnavError("--json needs a file path")
+    from mjnav.render import videos_requested
+    n_videos = videos_requested(args)  # validates the video options before any episode runs
     import torch
     torch.set_num_threads(1)
 
@@ -85,9 +89,30 @@ def run(args) -> int:
         print(f"results: {bench.write_json_atomic(args.json, document)}")
     if args.plot:
         print(f"plot: {bench.plot_results(document, args.plot)}")
+    if n_videos:
+        _record_videos(args, document, tiers, agents, load_agent)
     print(f"mjnav bench: {len(agents)} agent(s) x {sum(d['episodes'] for d in document['tiers'].values())} "
           f"episodes in {time.time() - started:.1f} s with {workers} worker(s)")
     return 0
+
+
+def _record_videos(args, document, tiers, agents, load_agent) -> None:
+    """Re-run the first --videos episodes of every agent with a recorder attached.
+
+    Episodes are deterministic for a (tier, world seed, agent), so each video is the
+    episode the bench scored; the outcome and step count are checked against the record.
+    """
+    from mjnav.render import record_videos_for_bench
+
+    scored = {(r["tier"], r["agent"], r["world_seed"]): r for r in document["records"]}
+    for tier in tiers:
+        for agent in agents:
+            for summary in record_videos_for_bench(args, tier, agent, load_agent(agent, tier)):
+                rec = summary["record"]
+                ref = scored.get((tier, agent, rec["world_seed"]))
+                same = ref is not None and (ref["outcome"], ref["steps"]) == (rec["outcome"], rec["steps"])
+                note = "" if same else "  (differs from the scored episode: the agent is not deterministic)"
+                print(f"video: {summary['path']} ({rec['outcome']} after {rec['steps']} steps){note}")
 
 
 def _argv_of(args) -> list[str]:
