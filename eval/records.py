@@ -27,7 +27,7 @@ class EpisodeRecord:
     tier_version: str
     world_seed: int
     agent: str
-    outcome: str  # success | collision | tipped | timeout
+    outcome: str  # success | collision | tipped | timeout | diverged (MuJoCo reported an invalid state)
     steps: int
     time_s: float  # simulated time, steps * control_dt
     path_length: float  # P_i: planar length actually driven, m
@@ -105,7 +105,7 @@ def run_episode(env, policy: Callable, agent_name: str = "policy",
     spec = task.spec
     return EpisodeRecord(
         tier=spec.name, tier_version=spec.version, world_seed=world.seed, agent=agent_name,
-        outcome=task.outcome, steps=task.step_count, time_s=task.step_count * spec.control_dt,
+        outcome=task.outcome or "diverged", steps=task.step_count, time_s=task.step_count * spec.control_dt,
         path_length=task.path_length, shortest_path_length=world.shortest_path_length,
         straight_line=float(math.hypot(*(world.goal - world.start[:2]))), episode_return=total,
     )

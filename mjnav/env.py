@@ -37,8 +37,7 @@ def make_env(tier: "str | TierSpec" = "medium", seed: int = 0,
       **overrides: TierSpec fields to change, e.g. ``n_moving=0`` or
         ``lidar={"beams": 36}``. Unknown names raise an error listing the valid ones.
     """
-    from dm_control import composer
-
+    from mjnav.physics import NavEnvironment
     from mjnav.tasks.navigation import Navigate
 
     spec = get_tier(tier, **overrides)
@@ -46,8 +45,8 @@ def make_env(tier: "str | TierSpec" = "medium", seed: int = 0,
     if world_seeds is not None:
         world_seeds = [check_seed(s, "world seed") for s in world_seeds]
     task = Navigate(spec, world_seeds=world_seeds)
-    return composer.Environment(task, random_state=seed, strip_singleton_obs_buffer_dim=True,
-                                recompile_mjcf_every_episode=False, raise_exception_on_physics_error=False,
-                                # Plain mj_step per substep; the task refreshes kinematics
-                                # once per control step before it reads the state.
-                                legacy_step=False)
+    # Plain mj_step per substep (NavPhysics); the task refreshes kinematics once per
+    # control step before it reads the state.
+    return NavEnvironment(task, random_state=seed, strip_singleton_obs_buffer_dim=True,
+                          recompile_mjcf_every_episode=False, raise_exception_on_physics_error=False,
+                          legacy_step=False)

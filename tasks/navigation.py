@@ -78,7 +78,8 @@ class Navigate(composer.Task):
         for key in ("state", "lidar", "pose", "goal"):
             obs = observable.Generic(lambda physics, key=key: self._obs[key])
             obs.enabled = True
-            obs.update_interval = spec.n_substeps
+            # Default interval with a one-item buffer: composer's fast path schedules a
+            # single read at the end of each control step.
             obs.buffer_size = 1
             self._observables[key] = obs
         self.reward_terms = dict.fromkeys(REWARD_TERMS, 0.0)
@@ -177,12 +178,19 @@ class Navigate(composer.Task):
         contact_xy = np.array([x, y]) + contacts @ np.array([[c, s], [-s, c]])
         z = float(np.max(world.terrain_height(contact_xy))) + spec.robot.wheel_radius + 0.002
         data.qpos[self._qpos_adr:self._qpos_adr + 7] = [x, y, z, math.cos(yaw / 2), 0, 0, math.sin(yaw / 2)]
-        n_samples = spec.max_steps * spec.n_substeps + 1
+        # One sample per physics step of the longest episode, plus one spare so the
+        # last substep needs no bounds check.
+        n_samples = spec.max_steps * spec.n_substeps + 2
         self._mover_traj = world.mover_trajectories(n_samples, spec.physics_dt)
         if self._n_movers:
             data.mocap_pos[:self._n_movers] = self._mover_traj[0]
+        # Views into MjData stay valid for the episode: no per-substep wrapper objects.
+        self._mover_pos_view = data.mocap_pos[:self._n_movers]
+        self._raw_scan = data.sensordata[self._scan_slice]
+        self._chassis_xmat = data.xmat[self._chassis_id]
+        self._chassis_xpos = data.xpos[self._chassis_id]
+        self._root_qvel = data.qvel[self._dof_adr:self._dof_adr + 6]
         self._substep = 0
-        self._last_sample = n_samples - 1
         self._steps = 0
         self._path_length = 0.0
         self._collided = False
@@ -215,7 +223,7 @@ class Navigate(composer.Task):
     def before_substep(self, physics, action, random_state):
         self._substep += 1
         if self._n_movers:
-            self._data.mocap_pos[:self._n_movers] = self._mover_traj[min(self._substep, self._last_sample)]
+            self._mover_pos_view[...] = self._mover_traj[self._substep]
 
     def after_substep(self, physics, random_state):
         # Checked every substep, so that a brief brush with a mover is not missed,
@@ -274,7 +282,7 @@ class Navigate(composer.Task):
         model.opt.disableflags &= ~_SENSOR_OFF
         mujoco.mj_sensorPos(model, data)
         model.opt.disableflags |= _SENSOR_OFF
-        raw = data.sensordata[self._scan_slice]
+        raw = self._raw_scan
         # Broadphase for the per-substep collision check, from the noiseless scan:
         # every obstacle is a vertical prism taller than the scan plane, so if none
         # is within the robot's reach plus the largest closing distance of one
@@ -286,12 +294,12 @@ class Navigate(composer.Task):
     def _update_observation(self):
         spec, data = self._spec, self._data
         scan = self._cast_lidar()
-        r = data.xmat[self._chassis_id].tolist()  # row-major 3x3, as Python floats
-        x, y, _ = data.xpos[self._chassis_id].tolist()
+        r = self._chassis_xmat.tolist()  # row-major 3x3, as Python floats
+        x, y, _ = self._chassis_xpos.tolist()
         yaw = math.atan2(r[3], r[0])
         self._pitch = math.asin(max(-1.0, min(1.0, -r[6])))
         self._roll = math.atan2(r[7], r[8])
-        vx, vy, vz, wx, wy, wz = data.qvel[self._dof_adr:self._dof_adr + 6].tolist()
+        vx, vy, vz, wx, wy, wz = self._root_qvel.tolist()
         forward_speed = r[0] * vx + r[3] * vy + r[6] * vz
         yaw_rate = r[6] * wx + r[7] * wy + r[8] * wz  # body-frame angular velocity to world z
         gx, gy = self._goal_xy

@@ -255,3 +255,26 @@ def test_collision_broadphase_changes_nothing(tier):
     gated, always = episodes(False), episodes(True)
     assert gated == always
     assert any(outcome == "collision" for outcome, _ in always)
+
+
+def test_observation_is_fresh_after_every_step(tier):
+    """The dm_env observation is the state at the end of the step, not a substep earlier."""
+    env = mjnav.make_env(tier, seed=8)
+    env.reset()
+    for a in [0, 0, 1, 0, 2, 3, 0]:
+        ts = env.step(a)
+        model, data = env.physics.model.ptr, env.physics.data.ptr
+        import mujoco
+        mujoco.mj_kinematics(model, data)
+        chassis = env.task._chassis_id
+        assert np.allclose(ts.observation["pose"][:2], data.xpos[chassis][:2])
+        assert np.array_equal(ts.observation["lidar"], env.task._obs["lidar"])
+
+
+def test_divergence_ends_episode_without_a_trace(tier):
+    env = mjnav.make_env(tier, seed=0)
+    env.reset()
+    env.physics.data.ptr.qvel[:] = 1e12  # blow the state up
+    ts = env.step(0)
+    # composer's divergence path (NavPhysics raised PhysicsError): reward 0, not the task's.
+    assert ts.last() and ts.discount == 0.0 and ts.reward == 0.0

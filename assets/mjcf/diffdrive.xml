@@ -41,15 +41,18 @@
       <geom name="caster_rear" class="caster" pos="-0.2 0 -0.048"/>
       <site name="lidar" pos="0 0 0.22" size="0.01" group="4"/>
       <camera name="chase" mode="fixed" pos="-2.0 0 1.1" xyaxes="0 -1 0 0.5 0 0.87" fovy="60"/>
+      <!-- The tyres' look hangs on the chassis, not the spinning wheel bodies: a plain
+           cylinder looks the same either way, and rangefinders skip their own body's
+           geoms, so the LiDAR does not test these two rays-near cylinders 360 times. -->
+      <geom name="left_wheel_visual" class="wheel_visual" pos="0 0.21 0" quat="0.7071068 0.7071068 0 0"/>
+      <geom name="right_wheel_visual" class="wheel_visual" pos="0 -0.21 0" quat="0.7071068 0.7071068 0 0"/>
       <body name="left_wheel" pos="0 0.21 0">
         <joint name="left_wheel" class="wheel"/>
         <geom name="left_wheel" class="wheel"/>
-        <geom name="left_wheel_visual" class="wheel_visual" quat="0.7071068 0.7071068 0 0"/>
       </body>
       <body name="right_wheel" pos="0 -0.21 0">
         <joint name="right_wheel" class="wheel"/>
         <geom name="right_wheel" class="wheel"/>
-        <geom name="right_wheel_visual" class="wheel_visual" quat="0.7071068 0.7071068 0 0"/>
       </body>
     </body>
   </worldbody>
