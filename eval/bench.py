@@ -15,7 +15,6 @@ import multiprocessing
 import os
 import pathlib
 import sys
-import tempfile
 import time
 from concurrent.futures import ProcessPoolExecutor
 from typing import Callable, Optional, Sequence
@@ -279,13 +278,10 @@ def plot_results(document: dict, path) -> pathlib.Path:
     episodes = ", ".join(f"{document['tiers'][t]['episode_set']}: {document['tiers'][t]['episodes']} ep"
                          for t in tiers)
     fig.suptitle(f"mjnav bench ({episodes})")
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=path.suffix or ".png", dir=path.parent)
-    os.close(fd)
-    try:
-        fig.savefig(tmp, dpi=110)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
+    import io
+
+    from mjnav.io import write_bytes_atomic
+
+    buffer = io.BytesIO()
+    fig.savefig(buffer, dpi=110, format=(path.suffix.lstrip(".") or "png"))
+    return write_bytes_atomic(path, buffer.getvalue())
