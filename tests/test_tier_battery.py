@@ -278,3 +278,22 @@ def test_divergence_ends_episode_without_a_trace(tier):
     ts = env.step(0)
     # composer's divergence path (NavPhysics raised PhysicsError): reward 0, not the task's.
     assert ts.last() and ts.discount == 0.0 and ts.reward == 0.0
+
+
+def test_lidar_noise_and_dropout_are_seeded(tier):
+    noisy = {"lidar": {"noise_std": 0.05, "dropout": 0.1}}
+
+    def first_scans(**overrides):
+        env = mjnav.make_env(tier, seed=2, **overrides)
+        scans = [env.reset().observation["lidar"]]
+        scans += [env.step(3).observation["lidar"] for _ in range(3)]
+        return np.stack(scans)
+
+    clean, a, b = first_scans(), first_scans(**noisy), first_scans(**noisy)
+    assert np.array_equal(a, b)  # same seed, same noise
+    assert not np.array_equal(a, clean)
+    spec = mjnav.get_tier(tier).lidar
+    assert np.all((a >= 0) & (a <= spec.max_range))
+    assert np.allclose(np.round(a / spec.quantum) * spec.quantum, a, atol=1e-5)
+    dropped = (a == spec.max_range) & (clean < spec.max_range)
+    assert 0.03 < dropped.mean() / max((clean < spec.max_range).mean(), 1e-9) < 0.3
