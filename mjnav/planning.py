@@ -7,6 +7,7 @@ The map is rasterised from the generator's obstacle list, never from rendering.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -81,13 +82,23 @@ def build_static_map(boxes, cylinders, arena_half: float, cell_size: float) -> S
     centres = -arena_half + (np.arange(n) + 0.5) * cell_size
     gx, gy = np.meshgrid(centres, centres)  # gx[i, j] = x of column j
     occ = np.zeros((n, n), dtype=bool)
+
+    def window(x, y, reach):
+        # Only the cells within an obstacle's bounding square can be inside it; the
+        # test per cell is the same as over the whole grid.
+        c0, c1 = np.searchsorted(centres, [x - reach - cell_size, x + reach + cell_size])
+        r0, r1 = np.searchsorted(centres, [y - reach - cell_size, y + reach + cell_size])
+        return slice(r0, r1), slice(c0, c1)
+
     for x, y, yaw, hx, hy in boxes:
         c, s = math.cos(yaw), math.sin(yaw)
-        dx, dy = gx - x, gy - y
+        w = window(x, y, math.hypot(hx, hy))
+        dx, dy = gx[w] - x, gy[w] - y
         lx, ly = c * dx + s * dy, -s * dx + c * dy
-        occ |= (np.abs(lx) <= hx) & (np.abs(ly) <= hy)
+        occ[w] |= (np.abs(lx) <= hx) & (np.abs(ly) <= hy)
     for x, y, r in cylinders:
-        occ |= (gx - x) ** 2 + (gy - y) ** 2 <= r * r
+        w = window(x, y, r)
+        occ[w] |= (gx[w] - x) ** 2 + (gy[w] - y) ** 2 <= r * r
     # The arena edge itself is a wall: treat the outermost ring as occupied.
     occ[0, :] = occ[-1, :] = occ[:, 0] = occ[:, -1] = True
     clearance = ndimage.distance_transform_edt(~occ) * cell_size
@@ -95,26 +106,38 @@ def build_static_map(boxes, cylinders, arena_half: float, cell_size: float) -> S
                      cell_size=cell_size, origin=origin)
 
 
+@functools.lru_cache(maxsize=4)
+def _grid_edges(rows: int, cols: int, cell_size: float):
+    """Every 8-neighbour move of a rows x cols grid, ordered by (source cell, direction).
+
+    Returns (src, dst, corner_a, corner_b, weight): a diagonal move also needs both
+    orthogonal cells it passes (no corner cutting); for straight moves the corners
+    are the destination itself. Built once per grid shape.
+    """
+    i, j = np.divmod(np.arange(rows * cols), cols)
+    src, dst, ca, cb, w = [], [], [], [], []
+    for di, dj in _NEIGHBOURS:
+        ti, tj = i + di, j + dj
+        ok = (ti >= 0) & (ti < rows) & (tj >= 0) & (tj < cols)
+        src.append(np.where(ok, i * cols + j, -1))
+        dst.append(np.where(ok, ti * cols + tj, 0))
+        ca.append(np.where(ok, ti * cols + j, 0) if di and dj else dst[-1])
+        cb.append(np.where(ok, i * cols + tj, 0) if di and dj else dst[-1])
+        w.append(np.full(rows * cols, cell_size * math.hypot(di, dj)))
+    # Stack direction-minor: edges of one source cell are contiguous, in _NEIGHBOURS order.
+    src, dst, ca, cb, w = (np.stack(a, axis=1).ravel() for a in (src, dst, ca, cb, w))
+    keep = src >= 0
+    return src[keep], dst[keep], ca[keep], cb[keep], w[keep]
+
+
 def _grid_graph(free: np.ndarray, cell_size: float) -> csr_matrix:
     rows, cols = free.shape
-    idx = np.arange(rows * cols).reshape(rows, cols)
-    src, dst, w = [], [], []
-    for di, dj in _NEIGHBOURS:
-        a = free[max(0, -di):rows - max(0, di), max(0, -dj):cols - max(0, dj)]
-        b = free[max(0, di):rows - max(0, -di) or None, max(0, dj):cols - max(0, -dj) or None]
-        ok = a & b
-        if di and dj:
-            # No corner cutting: both orthogonal neighbours must be free too.
-            c1 = free[max(0, di):rows - max(0, -di) or None, max(0, -dj):cols - max(0, dj)]
-            c2 = free[max(0, -di):rows - max(0, di), max(0, dj):cols - max(0, -dj) or None]
-            ok &= c1 & c2
-        ia = idx[max(0, -di):rows - max(0, di), max(0, -dj):cols - max(0, dj)][ok]
-        ib = idx[max(0, di):rows - max(0, -di) or None, max(0, dj):cols - max(0, -dj) or None][ok]
-        src.append(ia)
-        dst.append(ib)
-        w.append(np.full(ia.shape, cell_size * math.hypot(di, dj)))
-    src, dst, w = np.concatenate(src), np.concatenate(dst), np.concatenate(w)
-    return csr_matrix((w, (src, dst)), shape=(rows * cols, rows * cols))
+    src, dst, ca, cb, w = _grid_edges(rows, cols, float(cell_size))
+    flat = free.ravel()
+    ok = flat[src] & flat[dst] & flat[ca] & flat[cb]
+    indptr = np.zeros(rows * cols + 1, dtype=np.int64)
+    np.cumsum(np.bincount(src[ok], minlength=rows * cols), out=indptr[1:])
+    return csr_matrix((w[ok], dst[ok], indptr), shape=(rows * cols, rows * cols))
 
 
 def distance_field(static_map: StaticMap, start_xy, radius: float):
