@@ -67,12 +67,22 @@ class NavArena(composer.Entity):
         self._terrain = root.worldbody.add("geom", name="terrain", type="hfield", hfield="terrain",
                                            rgba=[*TERRAIN_RGBA, alpha], friction=[1.0, 0.01, 0.001], **obstacle)
         t = WALL_THICKNESS / 2
-        self._walls = []
-        for i, (x, y, hx, hy) in enumerate([(0, half - t, half, t), (0, -half + t, half, t),
-                                            (half - t, 0, t, half), (-half + t, 0, t, half)]):
+        inner = half - 2 * t
+        # Boundary walls: for contact and the LiDAR, four inward-facing planes on the
+        # walls' inner faces (a ray/plane test is a dot product; the 10 m boxes'
+        # bounding spheres meet every beam, which cost ~20 us per 360-beam scan). For the
+        # eye, the boxes themselves, hidden from rays like the ground (alpha 0).
+        self._walls, self._wall_looks = [], []
+        for i, ((x, y, hx, hy), axes) in enumerate(zip(
+                [(0, half - t, half, t), (0, -half + t, half, t), (half - t, 0, t, half), (-half + t, 0, t, half)],
+                [(1, 0, 0, 0, 0, 1), (-1, 0, 0, 0, 0, 1), (0, -1, 0, 0, 0, 1), (0, 1, 0, 0, 0, 1)])):
+            face = [x - np.sign(x) * t, y - np.sign(y) * t, OBSTACLE_HALF_HEIGHT]
             self._walls.append(root.worldbody.add(
-                "geom", name=f"wall_{i}", type="box", pos=[x, y, OBSTACLE_HALF_HEIGHT],
-                size=[hx, hy, OBSTACLE_HALF_HEIGHT], material="wall", **obstacle))
+                "geom", name=f"wall_{i}", type="plane", pos=face, xyaxes=list(axes),
+                size=[inner, OBSTACLE_HALF_HEIGHT, 0.1], rgba=[0.55, 0.55, 0.6, 0.02], **obstacle))
+            self._wall_looks.append(root.worldbody.add(
+                "geom", name=f"wall_look_{i}", type="box", pos=[x, y, OBSTACLE_HALF_HEIGHT],
+                size=[hx, hy, OBSTACLE_HALF_HEIGHT], rgba=[0.55, 0.55, 0.6, 0.0], contype=0, conaffinity=0))
         n_boxes = (spec.n_static + 1) // 2 + 2 * spec.n_passages + 4 * spec.n_chicanes
         n_static_boxes = (spec.n_static + 1) // 2
         self._boxes = [root.worldbody.add(
@@ -115,10 +125,12 @@ class NavArena(composer.Entity):
         return self._walls + self._boxes + self._cylinders + self._movers
 
     def ray_hidden_geoms(self) -> list:
-        """Geoms the LiDAR does not see (alpha 0): the ground, i.e. terrain and debris,
-        unless the tier sets ``lidar.sees_terrain``. Renderers make them opaque
-        around their own scene update."""
-        return [] if self._spec.lidar.sees_terrain else self.traversable_geoms()
+        """Geoms the LiDAR does not see (alpha 0) but a viewer should: the ground
+        (terrain and debris, unless the tier sets ``lidar.sees_terrain``) and the
+        boundary walls' boxes (the LiDAR sees their planes). Renderers make them
+        opaque around their own scene update."""
+        ground = [] if self._spec.lidar.sees_terrain else self.traversable_geoms()
+        return ground + self._wall_looks
 
     def traversable_geoms(self) -> list:
         """Geoms the robot may touch freely: terrain and debris."""

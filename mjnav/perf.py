@@ -21,7 +21,7 @@ def measure_env_speed(tier: str = "high", steps: int = 2000, seed: int = 0, beam
 
     The physics-only loop runs the same compiled model for the same number of
     substeps per control step, sensors disabled, no task logic. Both loops run
-    in this call, alternating in blocks of 100 control steps, so machine noise hits both alike.
+    in this call, alternating in blocks of 10 control steps, so machine noise hits both alike.
     """
     overrides = {} if beams is None else {"lidar": {"beams": beams}}
     env = make_env(tier, seed=seed, **overrides)
@@ -62,7 +62,7 @@ def measure_env_speed(tier: str = "high", steps: int = 2000, seed: int = 0, beam
     run_env(50)
     # Alternate short blocks of both loops so that load from other processes on a
     # shared machine falls on both alike; the ratio is what we report.
-    block = 100
+    block = 10
     t_env = t_phys = 0.0
     done = 0
     while done < steps:

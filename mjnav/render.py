@@ -173,6 +173,8 @@ class EpisodeRenderer:
         self._model = model
         self._spec = task.spec
         self._terrain_id = int(physics.bind(task.arena.terrain).element_id)
+        # Geoms hidden from the LiDAR by alpha 0 that the viewer must see (ground, rocks, walls).
+        self._hidden_ids = np.array(physics.bind(task.arena.ray_hidden_geoms()).element_id, dtype=int).reshape(-1)
         self._hfield_id = int(physics.bind(task.arena.hfield).element_id)
         self._chassis_id = int(physics.bind(task.robot.chassis).element_id)
         names = ("chase", "top") if self.view == "both" else (self.view,)
@@ -317,15 +319,18 @@ class EpisodeRenderer:
         data = self._env.physics.data.ptr
         self._camera.fixedcamid = cam_id
         top = view == "top"
-        rgba = model.geom_rgba[self._terrain_id]
-        alpha = float(rgba[3])
+        ids = self._hidden_ids
+        alphas = model.geom_rgba[ids, 3].copy()
+        terrain_alpha = float(model.geom_rgba[self._terrain_id, 3])
+        model.geom_rgba[ids, 3] = 1.0
         # The chase view shows the real heightfield; the top view a height map below it.
-        rgba[3] = 0.0 if top else 1.0
+        model.geom_rgba[self._terrain_id, 3] = 0.0 if top else 1.0
         try:
             mujoco.mjv_updateScene(model, data, self._option, None, self._camera,
                                    mujoco.mjtCatBit.mjCAT_ALL.value, scene)
         finally:
-            rgba[3] = alpha
+            model.geom_rgba[ids, 3] = alphas
+            model.geom_rgba[self._terrain_id, 3] = terrain_alpha
         for k in range(scene.nlight):
             light = scene.lights[k]
             if light.headlight:
