@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import json
-
 from mjnav.errors import MjnavError
 from mjnav.io import write_json_atomic
 from mjnav.tiers import TIERS
@@ -31,7 +29,11 @@ def run(args) -> int:
             from mjnav.perf_train import run_train_perf
         except ModuleNotFoundError:
             raise MjnavError("training perf needs the DQN trainer (mjnav.perf_train), not installed") from None
-        results = [run_train_perf(t) for t in tiers]
+        from mjnav.perf_train import format_report
+        results = []
+        for t in tiers:
+            results.append(run_train_perf(t))
+            print(format_report(results[-1]))
     else:
         from mjnav.perf import measure_env_speed
         results = []
@@ -43,7 +45,4 @@ def run(args) -> int:
                   f"resets {r['resets']} ({r['reset_ms'] or 0:.0f} ms each)")
     if args.json:
         write_json_atomic(args.json, results[0] if len(results) == 1 else results)
-    else:
-        if args.train:
-            print(json.dumps(results, indent=2))
     return 0
