@@ -297,3 +297,17 @@ def test_lidar_noise_and_dropout_are_seeded(tier):
     assert np.allclose(np.round(a / spec.quantum) * spec.quantum, a, atol=1e-5)
     dropped = (a == spec.max_range) & (clean < spec.max_range)
     assert 0.03 < dropped.mean() / max((clean < spec.max_range).mean(), 1e-9) < 0.3
+
+
+def test_robot_fits_the_collision_broadphase_reach(tier):
+    """The broadphase assumes every robot collision geom lies within footprint_radius of the scan axis."""
+    env = mjnav.make_env(tier, seed=0)
+    env.reset()
+    model, data = env.physics.model.ptr, env.physics.data.ptr
+    task = env.task
+    centre = data.xpos[task._chassis_id][:2]
+    for gid in np.flatnonzero(task._geom_code == 1):
+        if model.geom_contype[gid] == 0 and model.geom_conaffinity[gid] == 0:
+            continue  # visual only
+        reach = np.linalg.norm(data.geom_xpos[gid][:2] - centre) + model.geom_rbound[gid]
+        assert reach <= task.spec.robot.footprint_radius + 1e-9, model.geom(gid).name
