@@ -205,7 +205,8 @@ def load_checkpoint(path: "str | Path", expected_format: str = CHECKPOINT_FORMAT
         # weights_only: a checkpoint is tensors and plain containers, never code.
         data = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as e:  # truncated zip, bad pickle, not a torch file at all
-        raise MjnavError(f"checkpoint {path} is truncated or corrupt ({type(e).__name__}: {e})") from None
+        detail = (str(e).strip().splitlines() or [""])[0][:120]
+        raise MjnavError(f"checkpoint {path} is truncated or corrupt ({type(e).__name__}: {detail})") from None
     if not isinstance(data, dict) or data.get("format") != expected_format:
         found = data.get("format") if isinstance(data, dict) else type(data).__name__
         raise MjnavError(f"{path} is not a {expected_format} file (found {found!r})")

@@ -42,7 +42,9 @@ def main(argv=None) -> int:
     try:
         return int(modules[args.command].run(args) or 0)
     except MjnavError as e:
-        print(f"mjnav {args.command}: error: {e}", file=sys.stderr)
+        # One line, always: a wrapped library message may span several.
+        message = " ".join(str(e).split())
+        print(f"mjnav {args.command}: error: {message}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"mjnav {args.command}: interrupted", file=sys.stderr)

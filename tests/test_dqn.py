@@ -240,3 +240,12 @@ def test_resume_after_sigkill_loses_and_duplicates_no_episode(tmp_path):
     assert eps[saved + 1] == pytest.approx(0.995 ** saved, rel=1e-5)
     assert dqn.load_checkpoint(ckpt_path)["counters"]["episodes"] == episodes
     assert Path(run_dir / "curve.png").is_file()
+
+
+def test_corrupt_checkpoint_is_one_line_error(tmp_path, capsys):
+    from mjnav.cli import main
+    (tmp_path / "checkpoint").mkdir()
+    (tmp_path / "checkpoint" / "last.pt").write_bytes(b"garbage")
+    assert main(["train", "--agent", "dqn", "--resume", str(tmp_path)]) == 2
+    err = [line for line in capsys.readouterr().err.splitlines() if "GLFW" not in line and line.strip()]
+    assert len(err) == 1 and "truncated or corrupt" in err[0]
