@@ -633,28 +633,12 @@ def bench_episode_video(args, tier: str, agent_name: str, episode: int) -> Optio
 
 
 def held_out_world_seeds(tier: str, n: int) -> list[int]:
-    """World seeds of held-out episodes 0..n-1 of ``tier``, as ``mjnav bench`` runs them.
+    """World seeds of held-out episodes 0..n-1 of ``tier``, exactly as ``mjnav bench``
+    runs them (the tier's published set in ``eval/episodes``). Raises MjnavError when
+    the set is missing or has fewer than ``n`` episodes."""
+    from mjnav.eval.episodes import load_episode_set
 
-    They come from the tier's published episode set (``eval/episodes``), which skips
-    seeds whose world cannot be generated; without a set file, episode i falls back
-    to world seed ``BENCHMARK_SEED_BASE + i``. Raises MjnavError when the set has
-    fewer than ``n`` episodes.
-    """
-    from mjnav.seeds import BENCHMARK_SEED_BASE
-    try:
-        from mjnav.eval.episodes import load_episode_set
-    except ModuleNotFoundError:
-        return [BENCHMARK_SEED_BASE + i for i in range(n)]
-    try:
-        episode_set = load_episode_set(tier, verify=False)
-    except MjnavError as e:
-        if "no held-out episode set" not in str(e):
-            raise
-        return [BENCHMARK_SEED_BASE + i for i in range(n)]
-    if n > len(episode_set.seeds):
-        raise MjnavError(f"the held-out set of {tier!r} has {len(episode_set.seeds)} episodes (0.."
-                         f"{len(episode_set.seeds) - 1}); asked for episode {n - 1}")
-    return list(episode_set.seeds[:n])
+    return list(load_episode_set(tier, n, verify=False).seeds)
 
 
 def record_videos_for_bench(args, tier: str, agent_name: str, policy: Callable, **env_overrides) -> list[dict]:

@@ -292,7 +292,7 @@ class Navigate(composer.Task):
         return self._scan_processor.scan(raw, self._noise_rng)
 
     def _update_observation(self):
-        spec, data = self._spec, self._data
+        spec = self._spec
         scan = self._cast_lidar()
         r = self._chassis_xmat.tolist()  # row-major 3x3, as Python floats
         x, y, _ = self._chassis_xpos.tolist()

@@ -84,11 +84,9 @@ def test_world_is_pure_function_of_seed(tier):
 
 
 def test_different_env_seeds_give_different_worlds(tier):
-    f1 = (mjnav.make_env(tier, seed=1).reset(), )
     e1, e2 = mjnav.make_env(tier, seed=1), mjnav.make_env(tier, seed=2)
     e1.reset(), e2.reset()
     assert e1.task.world.fingerprint() != e2.task.world.fingerprint()
-    del f1
 
 
 def test_goal_distance_and_reachability_over_many_worlds(tier):

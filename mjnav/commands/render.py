@@ -50,8 +50,11 @@ def run(args) -> int:
     if args.seed is not None:
         world_seed = check_seed(args.seed, "--seed")
     else:
-        if args.episode < 0:
-            raise MjnavError(f"--episode must be >= 0, got {args.episode}")
+        from mjnav.eval.episodes import load_episode_set
+        size = len(load_episode_set(args.tier, verify=False).seeds)
+        if not 0 <= args.episode < size:
+            raise MjnavError(f"--episode must be in 0..{size - 1} (the held-out set of {args.tier}), "
+                             f"got {args.episode}")
         world_seed = held_out_world_seeds(args.tier, args.episode + 1)[args.episode]
     try:
         from mjnav.agents.registry import load_agent
