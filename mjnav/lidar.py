@@ -28,16 +28,23 @@ class ScanProcessor:
         self._starts = np.searchsorted(sector[self._order], np.arange(N_SECTORS))
 
     def scan(self, raw: np.ndarray, rng: np.random.Generator | None) -> np.ndarray:
-        """Range per beam in m: misses (-1) read max_range, noise and dropout applied
-        when enabled, then rounded to the quantum and clipped to [0, max_range]."""
+        """Range per beam in m: misses (-1) and hits beyond the range read max_range,
+        noise and dropout are applied when enabled, then readings are rounded to the
+        quantum and clipped to [0, max_range]."""
         spec = self.spec
-        ranges = np.where(raw < 0, spec.max_range, raw)
+        top = spec.max_range
+        ranges = np.where(raw < 0, top, raw)
+        np.minimum(ranges, top, out=ranges)
         if spec.noise_std > 0:
-            ranges = ranges + rng.normal(0.0, spec.noise_std, ranges.shape)
+            ranges += rng.normal(0.0, spec.noise_std, ranges.shape)
         if spec.dropout > 0:
-            ranges = np.where(rng.random(ranges.shape) < spec.dropout, spec.max_range, ranges)
-        ranges = np.round(ranges / spec.quantum) * spec.quantum
-        return np.clip(ranges, 0.0, spec.max_range).astype(np.float32)
+            ranges[rng.random(ranges.shape) < spec.dropout] = top
+        # In place: a few hundred floats, so the cost is the number of numpy calls.
+        np.divide(ranges, spec.quantum, out=ranges)
+        np.round(ranges, out=ranges)
+        np.multiply(ranges, spec.quantum, out=ranges)
+        np.clip(ranges, 0.0, top, out=ranges)
+        return ranges.astype(np.float32)
 
     def sector_minima(self, scan: np.ndarray) -> np.ndarray:
         """Minimum range per sector, in m."""

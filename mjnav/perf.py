@@ -20,8 +20,11 @@ def measure_env_speed(tier: str = "high", steps: int = 2000, seed: int = 0, beam
     Resets are timed separately (``reset_ms``) and not counted in the step rate.
 
     The physics-only loop runs the same compiled model for the same number of
-    substeps per control step, sensors disabled, no task logic. Both loops run
-    in this call, alternating in blocks of 10 control steps, so machine noise hits both alike.
+    substeps per control step, sensors disabled, no task logic. Both loops run in
+    this call, alternating in blocks of 10 control steps. The rates come from the
+    median block time of each loop, so a burst of load from another process on a
+    shared machine, which lands on a few blocks, does not move them; the ratio of
+    the totals and the spread of the per-block ratios are reported beside it.
     """
     overrides = {} if beams is None else {"lidar": {"beams": beams}}
     env = make_env(tier, seed=seed, **overrides)
@@ -29,7 +32,7 @@ def measure_env_speed(tier: str = "high", steps: int = 2000, seed: int = 0, beam
     env.reset()
     model, data = env.physics.model.ptr, env.physics.data.ptr
     n_sub = spec.n_substeps
-
+    raw = mujoco.MjData(model)
     resets = []
 
     def run_env(n):
@@ -48,10 +51,12 @@ def measure_env_speed(tier: str = "high", steps: int = 2000, seed: int = 0, beam
         return stepping
 
     def run_physics(n):
-        # A fresh copy of the state each time, so the raw loop drives the same kind
-        # of motion (forward wheels) the env does, without resets.
-        raw = mujoco.MjData(model)
+        # The env's current state (robot pose, movers) restarted from rest each
+        # block, so the raw loop drives the same kind of motion (forward wheels) the
+        # env does, without resets. One MjData for all blocks: no allocation.
+        mujoco.mj_resetData(model, raw)
         raw.qpos[:] = data.qpos
+        raw.mocap_pos[:] = data.mocap_pos
         mujoco.mj_forward(model, raw)
         raw.ctrl[:] = 12.5
         t0 = time.perf_counter()
@@ -60,26 +65,31 @@ def measure_env_speed(tier: str = "high", steps: int = 2000, seed: int = 0, beam
         return time.perf_counter() - t0
 
     run_env(50)
-    # Alternate short blocks of both loops so that load from other processes on a
-    # shared machine falls on both alike; the ratio is what we report.
+    run_physics(10)
     block = 10
-    t_env = t_phys = 0.0
+    env_blocks, phys_blocks = [], []
     done = 0
     while done < steps:
         n = min(block, steps - done)
-        t_env += run_env(n)
-        t_phys += run_physics(n)
+        env_blocks.append(run_env(n) / n)
+        phys_blocks.append(run_physics(n) / n)
         done += n
-    env_rate = steps / t_env
-    phys_rate = steps / t_phys
+    env_blocks, phys_blocks = np.array(env_blocks), np.array(phys_blocks)
+    env_rate = 1.0 / float(np.median(env_blocks))
+    phys_rate = 1.0 / float(np.median(phys_blocks))
+    block_ratios = phys_blocks / env_blocks
     return {
         "tier": spec.id,
         "beams": spec.lidar.beams,
         "control_steps": steps,
         "substeps_per_control_step": n_sub,
+        "block_steps": block,
         "env_control_steps_per_s": env_rate,
         "physics_only_control_steps_per_s": phys_rate,
         "ratio": env_rate / phys_rate,
+        "ratio_of_totals": float(phys_blocks.sum() / env_blocks.sum()),
+        "block_ratio_p10": float(np.percentile(block_ratios, 10)),
+        "block_ratio_p90": float(np.percentile(block_ratios, 90)),
         "resets": len(resets),
         "reset_ms": 1000 * float(np.mean(resets)) if resets else None,
         "mujoco_version": mujoco.__version__,

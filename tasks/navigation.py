@@ -44,6 +44,8 @@ _REVERSALS = {(1, 2), (2, 1)}
 _SENSOR_OFF = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
 CONTACT_CHECK_MARGIN = 0.15
 """Slack (m) added to the reach + closing distance that gates the per-substep collision check."""
+RAY_CULL_MARGIN = 0.05
+"""Slack (m) beyond the LiDAR range before a geom is left out of a scan (see ``_cast_lidar``)."""
 
 
 class Navigate(composer.Task):
@@ -65,6 +67,8 @@ class Navigate(composer.Task):
         closing_speed = spec.robot.max_linear_speed + spec.moving_speed[1]
         self._contact_check_range = spec.robot.footprint_radius + closing_speed * spec.control_dt + CONTACT_CHECK_MARGIN
         self._contact_check_needed = True
+        self.ray_culling = True
+        """Leave geoms that no beam can reach out of each scan (same readings, cheaper)."""
         self._wheel_targets = np.array([twist_to_wheel_speeds(v, w, spec.robot) for v, w in spec.actions.twists()])
         self._world_seeds = None if world_seeds is None else [int(s) for s in world_seeds]
         self._resets = 0
@@ -130,11 +134,13 @@ class Navigate(composer.Task):
     def after_compile(self, physics, random_state):
         model = physics.model.ptr
         ngeom = model.ngeom
-        robot_ids = [g for g in physics.bind(self._robot.mjcf_model.find_all("geom")).element_id]
-        # Geom class codes: a contact whose two codes sum to 3 is robot-vs-obstacle.
-        self._geom_code = np.zeros(ngeom, np.int8)
-        self._geom_code[robot_ids] = 1
-        self._geom_code[physics.bind(self._arena.obstacle_geoms()).element_id] = 2
+        self._robot_geom_ids = np.asarray(physics.bind(self._robot.mjcf_model.find_all("geom")).element_id)
+        # Only robot geoms have a contype, so every contact involves the robot and a
+        # contact with an obstacle geom is a collision (one lookup per substep).
+        others = np.setdiff1d(np.flatnonzero(model.geom_contype), self._robot_geom_ids)
+        if others.size:
+            raise RuntimeError(f"geoms other than the robot's have a contype: {others.tolist()}")
+        self._obstacle_ids = frozenset(int(g) for g in physics.bind(self._arena.obstacle_geoms()).element_id)
         self._chassis_id = physics.bind(self._robot.chassis).element_id
         self._qpos_adr = int(np.ravel(physics.bind(self._freejoint).qposadr)[0])
         self._dof_adr = int(np.ravel(physics.bind(self._freejoint).dofadr)[0])
@@ -151,6 +157,15 @@ class Navigate(composer.Task):
         if mocap != list(range(len(mocap))):
             raise RuntimeError("mover mocap ids are not contiguous from 0")
         self._n_movers = len(mocap)
+        self._lidar_site_id = int(physics.bind(self._robot.rangefinders[0].site).element_id)
+        # Ray culling candidates: geoms a beam can hit (MuJoCo's rays skip alpha-0
+        # geoms; a geom with a material takes its alpha from the material), except
+        # planes and heightfields, which have no bounding sphere to cull by.
+        alpha = np.where(model.geom_matid >= 0, model.mat_rgba[model.geom_matid, 3], model.geom_rgba[:, 3])
+        unbounded = np.isin(model.geom_type, [mujoco.mjtGeom.mjGEOM_PLANE, mujoco.mjtGeom.mjGEOM_HFIELD])
+        self._cull_ids = np.flatnonzero((alpha > 0) & ~unbounded)
+        self._cull_matid = model.geom_matid[self._cull_ids].copy()
+        self._cull_alpha = model.geom_rgba[self._cull_ids, 3].copy()
         # Rangefinders are evaluated once per control step (``_cast_lidar``), never
         # inside the physics substeps: FACTS.md measured them dominating otherwise.
         model.opt.disableflags |= _SENSOR_OFF
@@ -190,6 +205,12 @@ class Navigate(composer.Task):
         self._chassis_xmat = data.xmat[self._chassis_id]
         self._chassis_xpos = data.xpos[self._chassis_id]
         self._root_qvel = data.qvel[self._dof_adr:self._dof_adr + 6]
+        self._lidar_origin = data.site_xpos[self._lidar_site_id]
+        # Squared planar distance beyond which a candidate geom is out of every beam's
+        # reach: the LiDAR range plus the geom's bounding radius (slots are resized
+        # per episode, so this is computed after ``apply_world``).
+        reach = spec.lidar.max_range + model.geom_rbound[self._cull_ids] + RAY_CULL_MARGIN
+        self._cull_reach_sq = reach * reach
         self._substep = 0
         self._steps = 0
         self._path_length = 0.0
@@ -229,8 +250,8 @@ class Navigate(composer.Task):
         # Checked every substep, so that a brief brush with a mover is not missed,
         # whenever the last scan put an obstacle within reach of this control step.
         if self._contact_check_needed and not self._collided and self._data.ncon:
-            codes = self._geom_code[self._data.contact.geom]
-            self._collided = bool((codes[:, 0] + codes[:, 1] == 3).any())
+            # A handful of contacts: a set test beats a numpy lookup at this size.
+            self._collided = not self._obstacle_ids.isdisjoint(self._data.contact.geom.ravel().tolist())
 
     def after_step(self, physics, random_state):
         spec = self._spec
@@ -280,7 +301,23 @@ class Navigate(composer.Task):
         # Substeps run plain mj_step, which leaves poses one substep old: refresh them.
         mujoco.mj_kinematics(model, data)
         model.opt.disableflags &= ~_SENSOR_OFF
-        mujoco.mj_sensorPos(model, data)
+        if self.ray_culling:
+            # A rangefinder tests every geom against every beam. Geoms whose bounding
+            # sphere lies wholly beyond the range (planar distance is a lower bound
+            # on the 3D one) cannot give a reading below max_range, so they are made
+            # invisible to rays (alpha 0, no material) for this one sensor pass and
+            # restored straight after. Readings are unchanged: a hit beyond the range
+            # and a miss both read max_range (``ScanProcessor``); a test checks it.
+            offset = data.geom_xpos[self._cull_ids, :2] - self._lidar_origin[:2]
+            far = np.einsum("ij,ij->i", offset, offset) > self._cull_reach_sq
+            ids = self._cull_ids[far]
+            model.geom_matid[ids] = -1
+            model.geom_rgba[ids, 3] = 0.0
+            mujoco.mj_sensorPos(model, data)
+            model.geom_matid[ids] = self._cull_matid[far]
+            model.geom_rgba[ids, 3] = self._cull_alpha[far]
+        else:
+            mujoco.mj_sensorPos(model, data)
         model.opt.disableflags |= _SENSOR_OFF
         raw = self._raw_scan
         # Broadphase for the per-substep collision check, from the noiseless scan:

@@ -255,6 +255,37 @@ def test_collision_broadphase_changes_nothing(tier):
     assert any(outcome == "collision" for outcome, _ in always)
 
 
+@pytest.mark.parametrize("sees_terrain", [False, True])
+def test_ray_culling_changes_no_reading(tier, sees_terrain):
+    """Leaving out-of-range geoms out of the scan gives the same observations, bit for bit."""
+    def make(culling):
+        env = mjnav.make_env(tier, seed=8, lidar={"sees_terrain": sees_terrain})
+        env.task.ray_culling = culling
+        return env
+
+    culled, full = make(True), make(False)
+    rng = np.random.default_rng(2)
+    obs_c, obs_f = culled.reset().observation, full.reset().observation
+    n_culled = 0
+    for _ in range(250):
+        for key in obs_c:
+            np.testing.assert_array_equal(obs_c[key], obs_f[key], err_msg=key)
+        task = culled.task
+        offset = culled.physics.data.geom_xpos[task._cull_ids, :2] - task._lidar_origin[:2]
+        n_culled += int(np.sum(np.einsum("ij,ij->i", offset, offset) > task._cull_reach_sq))
+        action = int(rng.choice(4, p=[0.7, 0.1, 0.1, 0.1]))
+        ts_c, ts_f = culled.step(action), full.step(action)
+        assert ts_c.reward == ts_f.reward and ts_c.step_type == ts_f.step_type
+        obs_c, obs_f = ts_c.observation, ts_f.observation
+        if ts_c.last():
+            obs_c, obs_f = culled.reset().observation, full.reset().observation
+    assert n_culled > 0  # the check is not vacuous: geoms really were left out
+    # The culled geoms got their looks back after every scan.
+    model = culled.physics.model
+    np.testing.assert_array_equal(model.geom_matid, full.physics.model.geom_matid)
+    np.testing.assert_array_equal(model.geom_rgba, full.physics.model.geom_rgba)
+
+
 def test_observation_is_fresh_after_every_step(tier):
     """The dm_env observation is the state at the end of the step, not a substep earlier."""
     env = mjnav.make_env(tier, seed=8)
@@ -304,7 +335,7 @@ def test_robot_fits_the_collision_broadphase_reach(tier):
     model, data = env.physics.model.ptr, env.physics.data.ptr
     task = env.task
     centre = data.xpos[task._chassis_id][:2]
-    for gid in np.flatnonzero(task._geom_code == 1):
+    for gid in task._robot_geom_ids:
         if model.geom_contype[gid] == 0 and model.geom_conaffinity[gid] == 0:
             continue  # visual only
         reach = np.linalg.norm(data.geom_xpos[gid][:2] - centre) + model.geom_rbound[gid]

@@ -41,8 +41,9 @@ def run(args) -> int:
             r = measure_env_speed(t, steps=args.steps, seed=args.seed, beams=args.beams)
             results.append(r)
             print(f"{r['tier']:>10}  beams {r['beams']:>4}  env {r['env_control_steps_per_s']:8.1f} steps/s  "
-                  f"physics-only {r['physics_only_control_steps_per_s']:8.1f} steps/s  ratio {r['ratio']:.3f}  "
-                  f"resets {r['resets']} ({r['reset_ms'] or 0:.0f} ms each)")
+                  f"physics-only {r['physics_only_control_steps_per_s']:8.1f} steps/s  ratio {r['ratio']:.3f} "
+                  f"(blocks p10-p90 {r['block_ratio_p10']:.3f}-{r['block_ratio_p90']:.3f}, "
+                  f"totals {r['ratio_of_totals']:.3f})  resets {r['resets']} ({r['reset_ms'] or 0:.0f} ms each)")
     if args.json:
         write_json_atomic(args.json, results[0] if len(results) == 1 else results)
     return 0
