@@ -158,14 +158,22 @@ class Navigate(composer.Task):
             raise RuntimeError("mover mocap ids are not contiguous from 0")
         self._n_movers = len(mocap)
         self._lidar_site_id = int(physics.bind(self._robot.rangefinders[0].site).element_id)
-        # Ray culling candidates: geoms a beam can hit (MuJoCo's rays skip alpha-0
-        # geoms; a geom with a material takes its alpha from the material), except
-        # planes and heightfields, which have no bounding sphere to cull by.
+        # Ray culling candidates: world geoms a beam can hit (MuJoCo's rays skip
+        # alpha-0 geoms; a geom with a material takes its alpha from the material),
+        # except planes and heightfields, which have no bounding sphere to cull by.
+        # The robot's own geoms are always within reach. The candidates are handled
+        # as one contiguous slice of geom ids (slice views, no gathers per scan);
+        # other geoms inside the slice are never culled.
         alpha = np.where(model.geom_matid >= 0, model.mat_rgba[model.geom_matid, 3], model.geom_rgba[:, 3])
         unbounded = np.isin(model.geom_type, [mujoco.mjtGeom.mjGEOM_PLANE, mujoco.mjtGeom.mjGEOM_HFIELD])
-        self._cull_ids = np.flatnonzero((alpha > 0) & ~unbounded)
-        self._cull_matid = model.geom_matid[self._cull_ids].copy()
-        self._cull_alpha = model.geom_rgba[self._cull_ids, 3].copy()
+        candidate = (alpha > 0) & ~unbounded
+        candidate[self._robot_geom_ids] = False
+        ids = np.flatnonzero(candidate)
+        self._cull = slice(int(ids[0]), int(ids[-1]) + 1) if ids.size else slice(0, 0)
+        self._cull_candidate = candidate[self._cull]
+        # Buffers for the looks of the slice, saved before each culled scan.
+        self._cull_matid = model.geom_matid[self._cull].copy()
+        self._cull_alpha = model.geom_rgba[self._cull, 3].copy()
         # Rangefinders are evaluated once per control step (``_cast_lidar``), never
         # inside the physics substeps: FACTS.md measured them dominating otherwise.
         model.opt.disableflags |= _SENSOR_OFF
@@ -209,8 +217,11 @@ class Navigate(composer.Task):
         # Squared planar distance beyond which a candidate geom is out of every beam's
         # reach: the LiDAR range plus the geom's bounding radius (slots are resized
         # per episode, so this is computed after ``apply_world``).
-        reach = spec.lidar.max_range + model.geom_rbound[self._cull_ids] + RAY_CULL_MARGIN
-        self._cull_reach_sq = reach * reach
+        reach = spec.lidar.max_range + model.geom_rbound[self._cull] + RAY_CULL_MARGIN
+        self._cull_reach_sq = np.where(self._cull_candidate, reach * reach, np.inf)
+        self._cull_xy = data.geom_xpos[self._cull, :2]
+        self._cull_matid_view = model.geom_matid[self._cull]
+        self._cull_alpha_view = model.geom_rgba[self._cull, 3]
         self._substep = 0
         self._steps = 0
         self._path_length = 0.0
@@ -305,17 +316,18 @@ class Navigate(composer.Task):
             # A rangefinder tests every geom against every beam. Geoms whose bounding
             # sphere lies wholly beyond the range (planar distance is a lower bound
             # on the 3D one) cannot give a reading below max_range, so they are made
-            # invisible to rays (alpha 0, no material) for this one sensor pass and
-            # restored straight after. Readings are unchanged: a hit beyond the range
-            # and a miss both read max_range (``ScanProcessor``); a test checks it.
-            offset = data.geom_xpos[self._cull_ids, :2] - self._lidar_origin[:2]
+            # invisible to rays (alpha 0, no material) for this one sensor pass, and
+            # their looks are put back straight after. Readings are unchanged: a hit
+            # beyond the range and a miss both read max_range; a test checks it.
+            offset = self._cull_xy - self._lidar_origin[:2]
             far = np.einsum("ij,ij->i", offset, offset) > self._cull_reach_sq
-            ids = self._cull_ids[far]
-            model.geom_matid[ids] = -1
-            model.geom_rgba[ids, 3] = 0.0
+            np.copyto(self._cull_matid, self._cull_matid_view)
+            np.copyto(self._cull_alpha, self._cull_alpha_view)
+            np.copyto(self._cull_matid_view, -1, where=far)
+            np.copyto(self._cull_alpha_view, 0.0, where=far)
             mujoco.mj_sensorPos(model, data)
-            model.geom_matid[ids] = self._cull_matid[far]
-            model.geom_rgba[ids, 3] = self._cull_alpha[far]
+            np.copyto(self._cull_matid_view, self._cull_matid)
+            np.copyto(self._cull_alpha_view, self._cull_alpha)
         else:
             mujoco.mj_sensorPos(model, data)
         model.opt.disableflags |= _SENSOR_OFF
