@@ -325,9 +325,11 @@ class Navigate(composer.Task):
             np.copyto(self._cull_alpha, self._cull_alpha_view)
             np.copyto(self._cull_matid_view, -1, where=far)
             np.copyto(self._cull_alpha_view, 0.0, where=far)
-            mujoco.mj_sensorPos(model, data)
-            np.copyto(self._cull_matid_view, self._cull_matid)
-            np.copyto(self._cull_alpha_view, self._cull_alpha)
+            try:
+                mujoco.mj_sensorPos(model, data)
+            finally:
+                np.copyto(self._cull_matid_view, self._cull_matid)
+                np.copyto(self._cull_alpha_view, self._cull_alpha)
         else:
             mujoco.mj_sensorPos(model, data)
         model.opt.disableflags |= _SENSOR_OFF
