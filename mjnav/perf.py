@@ -67,12 +67,15 @@ def measure_env_speed(tier: str = "high", steps: int = 2000, seed: int = 0, beam
     run_env(50)
     run_physics(10)
     block = 10
-    env_blocks, phys_blocks = [], []
+    env_blocks, phys_blocks = [], []  # seconds per control step, one entry per block
+    t_env = t_phys = 0.0
     done = 0
     while done < steps:
         n = min(block, steps - done)
-        env_blocks.append(run_env(n) / n)
-        phys_blocks.append(run_physics(n) / n)
+        te, tp = run_env(n), run_physics(n)
+        t_env, t_phys = t_env + te, t_phys + tp
+        env_blocks.append(te / n)
+        phys_blocks.append(tp / n)
         done += n
     env_blocks, phys_blocks = np.array(env_blocks), np.array(phys_blocks)
     env_rate = 1.0 / float(np.median(env_blocks))
@@ -87,7 +90,7 @@ def measure_env_speed(tier: str = "high", steps: int = 2000, seed: int = 0, beam
         "env_control_steps_per_s": env_rate,
         "physics_only_control_steps_per_s": phys_rate,
         "ratio": env_rate / phys_rate,
-        "ratio_of_totals": float(phys_blocks.sum() / env_blocks.sum()),
+        "ratio_of_totals": t_phys / t_env,
         "block_ratio_p10": float(np.percentile(block_ratios, 10)),
         "block_ratio_p90": float(np.percentile(block_ratios, 90)),
         "resets": len(resets),

@@ -13,6 +13,8 @@ def test_perf_writes_ratio_json(tmp_path, capsys):
         assert key in result
     assert result["beams"] == 360
     assert result["ratio"] == result["env_control_steps_per_s"] / result["physics_only_control_steps_per_s"]
+    assert 0 < result["block_ratio_p10"] <= result["block_ratio_p90"]
+    assert result["ratio_of_totals"] > 0
     assert "ratio" in capsys.readouterr().out
 
 
