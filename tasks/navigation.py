@@ -67,8 +67,8 @@ class Navigate(composer.Task):
         closing_speed = spec.robot.max_linear_speed + spec.moving_speed[1]
         self._contact_check_range = spec.robot.footprint_radius + closing_speed * spec.control_dt + CONTACT_CHECK_MARGIN
         self._contact_check_needed = True
+        # Leave geoms that no beam can reach out of each scan (same readings, cheaper).
         self.ray_culling = True
-        """Leave geoms that no beam can reach out of each scan (same readings, cheaper)."""
         self._wheel_targets = np.array([twist_to_wheel_speeds(v, w, spec.robot) for v, w in spec.actions.twists()])
         self._world_seeds = None if world_seeds is None else [int(s) for s in world_seeds]
         self._resets = 0
@@ -213,7 +213,7 @@ class Navigate(composer.Task):
         self._chassis_xmat = data.xmat[self._chassis_id]
         self._chassis_xpos = data.xpos[self._chassis_id]
         self._root_qvel = data.qvel[self._dof_adr:self._dof_adr + 6]
-        self._lidar_origin = data.site_xpos[self._lidar_site_id]
+        self._lidar_xy = data.site_xpos[self._lidar_site_id, :2]
         # Squared planar distance beyond which a candidate geom is out of every beam's
         # reach: the LiDAR range plus the geom's bounding radius (slots are resized
         # per episode, so this is computed after ``apply_world``).
@@ -222,6 +222,10 @@ class Navigate(composer.Task):
         self._cull_xy = data.geom_xpos[self._cull, :2]
         self._cull_matid_view = model.geom_matid[self._cull]
         self._cull_alpha_view = model.geom_rgba[self._cull, 3]
+        n_cull = self._cull_xy.shape[0]
+        self._cull_offset = np.empty((n_cull, 2))
+        self._cull_dist_sq = np.empty(n_cull)
+        self._cull_far = np.empty(n_cull, bool)
         self._substep = 0
         self._steps = 0
         self._path_length = 0.0
@@ -319,8 +323,10 @@ class Navigate(composer.Task):
             # invisible to rays (alpha 0, no material) for this one sensor pass, and
             # their looks are put back straight after. Readings are unchanged: a hit
             # beyond the range and a miss both read max_range; a test checks it.
-            offset = self._cull_xy - self._lidar_origin[:2]
-            far = np.einsum("ij,ij->i", offset, offset) > self._cull_reach_sq
+            offset, far = self._cull_offset, self._cull_far
+            np.subtract(self._cull_xy, self._lidar_xy, out=offset)
+            np.einsum("ij,ij->i", offset, offset, out=self._cull_dist_sq)
+            np.greater(self._cull_dist_sq, self._cull_reach_sq, out=far)
             np.copyto(self._cull_matid, self._cull_matid_view)
             np.copyto(self._cull_alpha, self._cull_alpha_view)
             np.copyto(self._cull_matid_view, -1, where=far)

@@ -29,16 +29,20 @@ def test_bench_table_json_and_plot(tmp_path, capsys):
     assert plot.stat().st_size > 1000 and not list(tmp_path.glob(".*"))
 
 
-@pytest.mark.slow
-def test_workers_2_equals_workers_1(tmp_path, capsys):
+def _results_with_1_and_2_workers(tmp_path, capsys, *args):
     docs = []
     for workers in ("1", "2"):
         path = tmp_path / f"w{workers}.json"
-        rc, _, _ = bench(capsys, "--tier", "all", "--agents", "astar,qlearning", "--episodes", "3",
-                         "--workers", workers, "--json", str(path))
+        rc, _, _ = bench(capsys, *args, "--workers", workers, "--json", str(path))
         assert rc == 0
         docs.append(json.loads(path.read_text()))
-    one, two = docs
+    return docs
+
+
+@pytest.mark.slow
+def test_workers_2_equals_workers_1(tmp_path, capsys):
+    one, two = _results_with_1_and_2_workers(
+        tmp_path, capsys, "--tier", "all", "--agents", "astar,qlearning", "--episodes", "3")
     assert one["records"] == two["records"]
     assert one["tiers"] == two["tiers"]
 
@@ -77,13 +81,8 @@ def test_policy_without_action_fails_clearly(tmp_path, capsys):
 
 
 def test_workers_2_equals_workers_1_small(tmp_path, capsys):
-    docs = []
-    for workers in ("1", "2"):
-        path = tmp_path / f"w{workers}.json"
-        rc, _, _ = bench(capsys, "--tier", "low", "--agents", "reactive", "--episodes", "2",
-                         "--workers", workers, "--json", str(path))
-        assert rc == 0
-        docs.append(json.loads(path.read_text()))
+    docs = _results_with_1_and_2_workers(
+        tmp_path, capsys, "--tier", "low", "--agents", "reactive", "--episodes", "2")
     assert docs[0]["records"] == docs[1]["records"]
 
 

@@ -271,7 +271,7 @@ def test_ray_culling_changes_no_reading(tier, sees_terrain):
         for key in obs_c:
             np.testing.assert_array_equal(obs_c[key], obs_f[key], err_msg=key)
         task = culled.task
-        offset = culled.physics.data.geom_xpos[task._cull, :2] - task._lidar_origin[:2]
+        offset = culled.physics.data.geom_xpos[task._cull, :2] - task._lidar_xy
         n_culled += int(np.sum(np.einsum("ij,ij->i", offset, offset) > task._cull_reach_sq))
         action = int(rng.choice(4, p=[0.7, 0.1, 0.1, 0.1]))
         ts_c, ts_f = culled.step(action), full.step(action)
