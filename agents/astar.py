@@ -2,7 +2,7 @@
 
 At each reset the agent receives the episode's static map (walls, static
 obstacles, passage walls; not the movers) and plans with
-:func:`mjnav.planning.shortest_path`, the same routine that gives SPL's L_i. It
+:func:`mjnav.sim.planning.shortest_path`, the same routine that gives SPL's L_i. It
 tries a generous inflation radius first and falls back towards the robot's
 footprint radius, so that the path keeps a margin wherever the map allows one.
 
@@ -23,7 +23,7 @@ import numpy as np
 from scipy import ndimage
 
 from mjnav.agents.contract import FORWARD, LEFT, RIGHT, STOP, DiscretePolicy, lidar_points, wrap_angle
-from mjnav.planning import StaticMap, shortest_path
+from mjnav.sim.planning import StaticMap, shortest_path
 
 
 @dataclass(frozen=True)

@@ -105,7 +105,7 @@ class DQNConfig:
 
     def validate(self) -> "DQNConfig":
         """Raise MjnavError on values training cannot use."""
-        from mjnav.tiers import TIERS
+        from mjnav.sim.tiers import TIERS
 
         positive = ("episodes", "max_steps", "batch_size", "buffer_size", "target_update_interval",
                     "num_envs", "frames_per_batch", "checkpoint_every", "eval_every")
@@ -236,8 +236,8 @@ def validation_world_seeds(tier: str, n: int) -> list[int]:
     # (disjoint from training and benchmark seeds), skipping seeds whose world
     # the generator cannot build.
     from mjnav.seeds import VALIDATION_SEED_BASE
-    from mjnav.tiers import get_tier
-    from mjnav.world import generate_world
+    from mjnav.sim.tiers import get_tier
+    from mjnav.sim.world import generate_world
 
     spec, seeds, i = get_tier(tier), [], 0
     while len(seeds) < n and i < 50 * max(n, 1):
@@ -271,7 +271,7 @@ class Validator:
     """Greedy evaluation of a policy on fixed validation worlds of several tiers."""
 
     def __init__(self, tiers, episodes: int):
-        from mjnav.env import make_env
+        from mjnav.envs.dm import make_env
 
         self.episodes = episodes
         self._envs = {}
@@ -410,7 +410,7 @@ class _Trainer:
         from torchrl.modules import EGreedyModule
         from torchrl.objectives import DQNLoss, HardUpdate
 
-        from mjnav.torchrl_env import make_torchrl_env
+        from mjnav.envs.torchrl_env import make_torchrl_env
 
         self.cfg = cfg
         torch.manual_seed(cfg.seed)
@@ -711,7 +711,7 @@ def load_policy(tier: str):
     Which weights serve which tier is recorded in ``agents/weights/dqn.json``.
     Raises MjnavError for an unknown tier or missing/corrupt weights.
     """
-    from mjnav.tiers import TIERS
+    from mjnav.sim.tiers import TIERS
 
     if tier not in TIERS:
         raise MjnavError(f"unknown tier {tier!r}; valid tiers: {', '.join(TIERS)}")
@@ -730,7 +730,7 @@ def write_reference_weights(run_dir: "str | Path", command: str, note: str = "",
     """Ship a run's policy: ``dest_dir/dqn_<tier>.pt`` plus ``dest_dir/dqn.json`` recording
     the command, seed, wall time, machine and validation results. One policy,
     trained on the run's tier, serves every tier."""
-    from mjnav.tiers import TIERS
+    from mjnav.sim.tiers import TIERS
 
     run_dir, dest_dir = Path(run_dir), Path(dest_dir)
     last = load_checkpoint(run_dir / "checkpoint" / "last.pt")

@@ -161,7 +161,7 @@ def train(tier: str, episodes: int, seed: int, out_dir, progress: bool = True,
     Returns the path of the table file.
     """
     import mjnav
-    from mjnav.tiers import TIERS
+    from mjnav.sim.tiers import TIERS
 
     tiers = TRAIN_TIERS if tier == "all" else (tier,)
     if tier != "all" and tier not in TIERS:

@@ -38,7 +38,7 @@ def run_chunk(tier: str, seeds: Sequence[int], fingerprints: Sequence[str], agen
     from mjnav.agents.registry import load_agent
     from mjnav.eval.episodes import benchmark_changed
     from mjnav.eval.records import run_episode
-    from mjnav.tiers import get_tier
+    from mjnav.sim.tiers import get_tier
 
     env = mjnav.make_env(tier, world_seeds=list(seeds))
     set_id = get_tier(tier).id

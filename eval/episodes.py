@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 from mjnav.errors import MjnavError
 from mjnav.seeds import BENCHMARK_SEED_BASE, VALIDATION_SEED_BASE
-from mjnav.tiers import TIERS, TierSpec, get_tier
+from mjnav.sim.tiers import TIERS, TierSpec, get_tier
 
 EPISODES_DIR = pathlib.Path(__file__).resolve().parent / "episodes"
 """Where the published sets live."""
@@ -68,7 +68,7 @@ def generatable_seeds(tier: "str | TierSpec", base: int, n: int):
 
     Returns a list of (seed, World) pairs.
     """
-    from mjnav.world import generate_world
+    from mjnav.sim.world import generate_world
 
     spec = _spec(tier)
     if not isinstance(n, int) or isinstance(n, bool) or n <= 0:
@@ -113,7 +113,7 @@ def write_episode_set(tier: str, n: int = DEFAULT_EPISODES, directory=EPISODES_D
     path = set_path(tier, spec.version, directory)
     if path.exists() and not overwrite:
         raise MjnavError(f"{path} exists: a published set is not rewritten; bump the tier version "
-                         f"in mjnav/tiers.py to publish a new one")
+                         f"in mjnav/sim/tiers.py to publish a new one")
     pairs = generatable_seeds(spec, BENCHMARK_SEED_BASE, n)
     from mjnav import __version__
     doc = {
@@ -162,7 +162,7 @@ def load_episode_set(tier: "str | TierSpec", n: int | None = None, verify: bool 
     episode_set = EpisodeSet(spec.name, spec.version, tuple(int(e["world_seed"]) for e in episodes[:n]),
                              tuple(str(e["fingerprint"]) for e in episodes[:n]))
     if verify:
-        from mjnav.world import generate_world
+        from mjnav.sim.world import generate_world
         for seed, expected in zip(episode_set.seeds, episode_set.fingerprints):
             try:
                 actual = generate_world(spec, seed).fingerprint()
@@ -178,7 +178,7 @@ def benchmark_changed(set_id: str, seed: int, detail: str) -> MjnavError:
     tier = set_id.rsplit("-", 1)[0]
     return MjnavError(
         f"held-out set {set_id}: world seed {seed} regenerates a different world ({detail}). "
-        f"The benchmark changed: bump the version of tier {tier!r} in mjnav/tiers.py and write a new set "
+        f"The benchmark changed: bump the version of tier {tier!r} in mjnav/sim/tiers.py and write a new set "
         f"with `python -m mjnav.eval.episodes --tier {tier}` instead of editing the published one")
 
 

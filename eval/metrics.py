@@ -10,7 +10,7 @@ Definitions (paper Sec. 4, Eqs. 3-4):
     the episode's static map with obstacles inflated by the robot's footprint
     radius: an 8-connected Dijkstra on the inflated grid, then string pulling to
     an any-angle path so that grid zig-zag does not lengthen it, and never shorter
-    than the straight start-goal line (:func:`mjnav.planning.shortest_path_length`,
+    than the straight start-goal line (:func:`mjnav.sim.planning.shortest_path_length`,
     computed once when the world is generated);
   - P_i (``record.path_length``) is the planar length the robot actually drove,
     summed from its pose every control step.

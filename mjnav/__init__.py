@@ -5,9 +5,9 @@ composer environment for one tier; ``mjnav.make_torchrl_env`` a TorchRL one
 (imported on first use, so ``import mjnav`` does not load torchrl).
 """
 
-from mjnav.env import make_env
+from mjnav.envs.dm import make_env
 from mjnav.errors import MjnavError
-from mjnav.tiers import TIERS, TierSpec, get_tier
+from mjnav.sim.tiers import TIERS, TierSpec, get_tier
 
 __version__ = "0.1.0"
 __all__ = ["TIERS", "TierSpec", "MjnavError", "get_tier", "make_env", "make_torchrl_env", "__version__"]
@@ -15,6 +15,6 @@ __all__ = ["TIERS", "TierSpec", "MjnavError", "get_tier", "make_env", "make_torc
 
 def __getattr__(name):
     if name == "make_torchrl_env":
-        from mjnav.torchrl_env import make_torchrl_env
+        from mjnav.envs.torchrl_env import make_torchrl_env
         return make_torchrl_env
     raise AttributeError(f"module 'mjnav' has no attribute {name!r}")

@@ -16,7 +16,7 @@ import time
 import numpy as np
 
 from mjnav import make_env
-from mjnav.perf import ACTION_PATTERN
+from mjnav.tools.perf import ACTION_PATTERN
 from mjnav.tasks.navigation import Navigate
 
 

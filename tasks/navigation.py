@@ -28,13 +28,13 @@ from dm_control import composer
 from dm_control.composer.observation import observable
 from dm_env import specs
 
-from mjnav.arena import NavArena
+from mjnav.sim.arena import NavArena
 from mjnav.errors import MjnavError
-from mjnav.lidar import ScanProcessor
-from mjnav.robot import DiffDriveRobot, twist_to_wheel_speeds
+from mjnav.sim.lidar import ScanProcessor
+from mjnav.sim.robot import DiffDriveRobot, twist_to_wheel_speeds
 from mjnav.seeds import TRAIN_SEED_LIMIT
-from mjnav.tiers import TierSpec
-from mjnav.world import World, generate_world
+from mjnav.sim.tiers import TierSpec
+from mjnav.sim.world import World, generate_world
 
 N_ACTIONS = 4
 ACTION_NAMES = ("forward", "left", "right", "stop")

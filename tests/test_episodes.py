@@ -8,7 +8,7 @@ import mjnav
 from mjnav.errors import MjnavError
 from mjnav.eval import episodes
 from mjnav.seeds import BENCHMARK_SEED_BASE, TRAIN_SEED_LIMIT, VALIDATION_SEED_BASE
-from mjnav.tiers import get_tier
+from mjnav.sim.tiers import get_tier
 
 TIERS = tuple(mjnav.TIERS)
 

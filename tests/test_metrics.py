@@ -7,7 +7,7 @@ import pytest
 
 from mjnav.eval import metrics
 from mjnav.eval.records import EpisodeRecord
-from mjnav.planning import build_static_map, shortest_path_length
+from mjnav.sim.planning import build_static_map, shortest_path_length
 
 
 def record(outcome, path_length, shortest, steps=100, seed=0):

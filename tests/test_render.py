@@ -28,7 +28,7 @@ def forward_policy(td):
 
 
 def _render_module():
-    from mjnav import render
+    from mjnav.tools import render
     return render
 
 
@@ -214,16 +214,16 @@ def test_bench_video_arguments(tmp_path):
 def test_cli_render_writes_a_video(tmp_path, monkeypatch, capsys):
     """``mjnav render`` end to end with a shipped agent, episodes cut to 4 steps."""
     pytest.importorskip("mjnav.agents.registry")
-    import mjnav.env
+    import mjnav.envs.dm
     from mjnav.cli import main
 
-    real_make_env = mjnav.env.make_env
-    monkeypatch.setattr(mjnav.env, "make_env", lambda tier, **kw: real_make_env(tier, max_steps=4, **kw))
+    real_make_env = mjnav.envs.dm.make_env
+    monkeypatch.setattr(mjnav.envs.dm, "make_env", lambda tier, **kw: real_make_env(tier, max_steps=4, **kw))
     out = tmp_path / "low.mp4"
     code = main(["render", "--tier", "low", "--agent", "reactive", "--episode", "0", "--out", str(out),
                  "--view", "top", "--width", str(W), "--height", str(H), "--no-progress"])
     assert code == 0, capsys.readouterr().err
-    from mjnav.render import held_out_world_seeds
+    from mjnav.tools.render import held_out_world_seeds
     assert f"world seed {held_out_world_seeds('low', 1)[0]}" in capsys.readouterr().out
     meta, frames = _read_video(out)
     assert meta["size"] == (W, H) and len(frames) == 5 + 10

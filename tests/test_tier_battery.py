@@ -9,7 +9,7 @@ import pytest
 from dm_env import test_utils
 
 import mjnav
-from mjnav.world import generate_world
+from mjnav.sim.world import generate_world
 from tests.helpers import EMPTY, TIER_NAMES, place_box, place_robot
 
 

@@ -10,8 +10,8 @@ import torch
 
 import mjnav
 from mjnav.errors import MjnavError
-from mjnav.tiers import TIERS
-from mjnav.torchrl_env import OUTCOME_FLAGS, REWARD_TERMS, make_torchrl_env
+from mjnav.sim.tiers import TIERS
+from mjnav.envs.torchrl_env import OUTCOME_FLAGS, REWARD_TERMS, make_torchrl_env
 
 
 def _terms_sum(td):
@@ -107,7 +107,7 @@ def test_gymnasium_checker_and_registration():
     import gymnasium as gym
     from gymnasium.utils.env_checker import check_env
 
-    import mjnav.gym_env as gym_env
+    import mjnav.envs.gym_env as gym_env
 
     assert set(gym_env.ENV_IDS.values()) <= set(gym.registry)
     env = gym.make("mjnav/Navigate-medium-v1")
@@ -118,7 +118,7 @@ def test_gymnasium_checker_and_registration():
 def test_gymnasium_episode_semantics():
     import gymnasium as gym
 
-    import mjnav.gym_env  # noqa: F401
+    import mjnav.envs.gym_env  # noqa: F401
 
     env = gym.make("mjnav/Navigate-low-v1", max_steps=5)
     obs, info = env.reset(seed=11)
@@ -140,6 +140,6 @@ def test_gymnasium_episode_semantics():
 def test_import_mjnav_registers_nothing():
     code = ("import gymnasium, mjnav; "
             "assert not any(k.startswith('mjnav/') for k in gymnasium.registry); "
-            "gymnasium.make('mjnav.gym_env:mjnav/Navigate-high-v1').close()")
+            "gymnasium.make('mjnav.envs.gym_env:mjnav/Navigate-high-v1').close()")
     subprocess.run([sys.executable, "-c", code], check=True, timeout=120,
                    env={**__import__("os").environ, "MUJOCO_GL": "egl"})

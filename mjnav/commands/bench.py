@@ -26,7 +26,7 @@ def add_parser(subparsers) -> None:
     p.add_argument("--plot", default=None, help="write bar charts of SR, SPL, collisions and time here")
     p.add_argument("--workers", default="1", help="processes to spread the episodes over (default: 1)")
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
-    from mjnav.render import add_video_arguments
+    from mjnav.tools.render import add_video_arguments
     add_video_arguments(p)
 
 
@@ -44,7 +44,7 @@ def run(args) -> int:
     """Run the bench and print the tables."""
     from mjnav.agents.registry import SHIPPED_AGENTS, available_agents, load_agent
     from mjnav.eval import bench
-    from mjnav.tiers import TIERS
+    from mjnav.sim.tiers import TIERS
 
     if args.tier not in TIER_CHOICES:
         raise MjnavError(f"unknown tier {args.tier!r}; valid: {', '.join(TIER_CHOICES)}")
@@ -70,7 +70,7 @@ def run(args) -> int:
                 agents.append(name)
     if args.json is not None and not str(args.json).strip():
         raise MjnavError("--json needs a file path")
-    from mjnav.render import videos_requested
+    from mjnav.tools.render import videos_requested
     n_videos = videos_requested(args)  # validates the video options before any episode runs
     import torch
     torch.set_num_threads(1)
@@ -102,7 +102,7 @@ def _record_videos(args, document, tiers, agents, load_agent) -> None:
     Episodes are deterministic for a (tier, world seed, agent), so each video is the
     episode the bench scored; the outcome and step count are checked against the record.
     """
-    from mjnav.render import record_videos_for_bench
+    from mjnav.tools.render import record_videos_for_bench
 
     scored = {(r["tier"], r["agent"], r["world_seed"]): r for r in document["records"]}
     for tier in tiers:

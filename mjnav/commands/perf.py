@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from mjnav.errors import MjnavError
 from mjnav.io import write_json_atomic
-from mjnav.tiers import TIERS
+from mjnav.sim.tiers import TIERS
 
 
 def add_parser(sub):
@@ -26,16 +26,16 @@ def run(args) -> int:
         raise MjnavError(f"--steps must be positive, got {args.steps}")
     if args.train:
         try:
-            from mjnav.perf_train import run_train_perf
+            from mjnav.tools.perf_train import run_train_perf
         except ModuleNotFoundError:
-            raise MjnavError("training perf needs the DQN trainer (mjnav.perf_train), not installed") from None
-        from mjnav.perf_train import format_report
+            raise MjnavError("training perf needs the DQN trainer (mjnav.tools.perf_train), not installed") from None
+        from mjnav.tools.perf_train import format_report
         results = []
         for t in tiers:
             results.append(run_train_perf(t))
             print(format_report(results[-1]))
     else:
-        from mjnav.perf import measure_env_speed
+        from mjnav.tools.perf import measure_env_speed
         results = []
         for t in tiers:
             r = measure_env_speed(t, steps=args.steps, seed=args.seed, beams=args.beams)

@@ -10,11 +10,11 @@ any world seed instead. The CLI has already set
 from __future__ import annotations
 
 from mjnav.errors import MjnavError
-from mjnav.tiers import TIERS
+from mjnav.sim.tiers import TIERS
 
 
 def add_parser(sub):
-    from mjnav.render import DEFAULT_HEIGHT, DEFAULT_WIDTH, VIEWS
+    from mjnav.tools.render import DEFAULT_HEIGHT, DEFAULT_WIDTH, VIEWS
 
     p = sub.add_parser("render", help="write an MP4 of one episode (headless, EGL)",
                        description="Run one held-out episode of an agent and write an MP4: a chase view "
@@ -38,8 +38,8 @@ def add_parser(sub):
 
 
 def run(args) -> int:
-    from mjnav.env import check_seed
-    from mjnav.render import check_frame_size, check_video_path, check_view, held_out_world_seeds
+    from mjnav.envs.dm import check_seed
+    from mjnav.tools.render import check_frame_size, check_video_path, check_view, held_out_world_seeds
 
     if args.tier not in TIERS:
         raise MjnavError(f"unknown tier {args.tier!r}; valid tiers: {', '.join(TIERS)}")
@@ -65,8 +65,8 @@ def run(args) -> int:
     policy = load_agent(args.agent, args.tier)
     agent_name = str(args.agent)
 
-    from mjnav.env import make_env
-    from mjnav.render import record_episode_video
+    from mjnav.envs.dm import make_env
+    from mjnav.tools.render import record_episode_video
 
     env = make_env(args.tier, world_seeds=[world_seed])
     summary = record_episode_video(env, policy, out, view=view, width=args.width, height=args.height,

@@ -76,8 +76,8 @@ def _dqn_config(args):
 
 def run(args: argparse.Namespace) -> int:
     """Dispatch to the chosen agent's trainer."""
-    from mjnav.env import check_seed
-    from mjnav.tiers import TIERS
+    from mjnav.envs.dm import check_seed
+    from mjnav.sim.tiers import TIERS
 
     if args.agent not in AGENTS:
         raise MjnavError(f"unknown agent {args.agent!r}; trainable agents: {', '.join(AGENTS)}")

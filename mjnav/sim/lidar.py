@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from mjnav.tiers import LidarSpec
+from mjnav.sim.tiers import LidarSpec
 
 N_SECTORS = 8
 """The paper's state has eight LiDAR distances (Sec. 3)."""

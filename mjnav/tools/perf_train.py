@@ -24,7 +24,7 @@ def env_frames_per_second(tier: str, num_envs: int, frames: int, seed: int = 0) 
     """
     import torch
 
-    from mjnav.torchrl_env import make_torchrl_env
+    from mjnav.envs.torchrl_env import make_torchrl_env
 
     env = make_torchrl_env(tier, seed=seed, num_envs=num_envs)
     try:
@@ -67,7 +67,7 @@ def run_train_perf(tier: str = "medium", frames: int = 4000, num_envs: int = 8, 
     import json
 
     from mjnav.agents.dqn import DQNConfig, train
-    from mjnav.tiers import TIERS
+    from mjnav.sim.tiers import TIERS
 
     if tier not in TIERS:
         raise MjnavError(f"unknown tier {tier!r}; valid tiers: {', '.join(TIERS)}")

@@ -5,7 +5,7 @@ Importing this module registers one id per tier and version,
 mjnav`` alone registers nothing (no import-time side effects); either import this
 module first or let Gymnasium import it through the module-prefixed id::
 
-    gymnasium.make("mjnav.gym_env:mjnav/Navigate-high-v1")
+    gymnasium.make("mjnav.envs.gym_env:mjnav/Navigate-high-v1")
 
 Observation: a Dict of ``state`` (Box(-1, 1, (12,)), the task's state vector) and
 ``lidar`` (Box(0, max_range, (B,)), the scan in m). Action: Discrete(4), 0
@@ -23,7 +23,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from mjnav.tiers import TIERS
+from mjnav.sim.tiers import TIERS
 
 ENV_IDS = {name: f"mjnav/Navigate-{name}-{spec.version}" for name, spec in TIERS.items()}
 """Gymnasium id of each tier."""
@@ -35,7 +35,7 @@ class NavigateEnv(gym.Env):
     metadata = {"render_modes": []}
 
     def __init__(self, tier: str = "medium", **overrides: Any):
-        from mjnav.env import make_env
+        from mjnav.envs.dm import make_env
 
         self._env = make_env(tier, seed=0, **overrides)
         spec = self._env.task.spec
@@ -67,7 +67,7 @@ class NavigateEnv(gym.Env):
         """Start an episode on a new world; ``seed`` reseeds the world draws."""
         super().reset(seed=seed)
         if seed is not None:
-            from mjnav.env import check_seed
+            from mjnav.envs.dm import check_seed
             self._env.random_state.seed(check_seed(seed))
         timestep = self._env.reset()
         return self._observation(timestep), self._info(timestep)
@@ -91,7 +91,7 @@ def register_envs() -> list[str]:
     """Register every tier's id with Gymnasium (idempotent); returns the ids."""
     for name, env_id in ENV_IDS.items():
         if env_id not in gym.registry:
-            gym.register(id=env_id, entry_point="mjnav.gym_env:NavigateEnv",
+            gym.register(id=env_id, entry_point="mjnav.envs.gym_env:NavigateEnv",
                          kwargs={"tier": name}, max_episode_steps=None)
     return list(ENV_IDS.values())
 

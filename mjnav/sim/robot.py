@@ -8,7 +8,7 @@ import numpy as np
 from dm_control import composer, mjcf
 
 from mjnav.resources import mjcf_path
-from mjnav.tiers import LidarSpec, RobotSpec
+from mjnav.sim.tiers import LidarSpec, RobotSpec
 
 
 def twist_to_wheel_speeds(v: float, w: float, robot: RobotSpec) -> tuple[float, float]:

@@ -32,7 +32,7 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
-from mjnav.env import check_seed, make_env
+from mjnav.envs.dm import check_seed, make_env
 from mjnav.errors import MjnavError
 
 OUTCOME_FLAGS = ("success", "collision", "tipped")

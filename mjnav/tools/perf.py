@@ -7,7 +7,7 @@ import time
 import mujoco
 import numpy as np
 
-from mjnav.env import make_env
+from mjnav.envs.dm import make_env
 
 # A fixed action pattern: mostly forward with turns, so the robot meets terrain,
 # debris and obstacles like a navigating agent would.

@@ -5,7 +5,7 @@ from __future__ import annotations
 from typing import Any, Sequence
 
 from mjnav.errors import MjnavError
-from mjnav.tiers import TierSpec, get_tier
+from mjnav.sim.tiers import TierSpec, get_tier
 
 
 def check_seed(seed: Any, what: str = "seed") -> int:
@@ -37,7 +37,7 @@ def make_env(tier: "str | TierSpec" = "medium", seed: int = 0,
       **overrides: TierSpec fields to change, e.g. ``n_moving=0`` or
         ``lidar={"beams": 36}``. Unknown names raise an error listing the valid ones.
     """
-    from mjnav.physics import NavEnvironment
+    from mjnav.sim.physics import NavEnvironment
     from mjnav.tasks.navigation import Navigate
 
     spec = get_tier(tier, **overrides)

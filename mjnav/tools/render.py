@@ -653,7 +653,7 @@ def record_videos_for_bench(args, tier: str, agent_name: str, policy: Callable, 
     count = videos_requested(args)
     if not count:
         return []
-    from mjnav.env import make_env
+    from mjnav.envs.dm import make_env
 
     summaries = []
     for i, seed in enumerate(held_out_world_seeds(tier, count)):

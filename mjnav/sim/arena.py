@@ -15,8 +15,8 @@ import trimesh
 from dm_control import composer, mjcf
 
 from mjnav.resources import mjcf_path
-from mjnav.tiers import TierSpec
-from mjnav.world import OBSTACLE_HALF_HEIGHT, ROCK_LIBRARY_SIZE, WALL_THICKNESS, World
+from mjnav.sim.tiers import TierSpec
+from mjnav.sim.world import OBSTACLE_HALF_HEIGHT, ROCK_LIBRARY_SIZE, WALL_THICKNESS, World
 
 TERRAIN_BASE = 0.1
 """Thickness of the heightfield's base below z = 0, m."""

@@ -15,8 +15,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from mjnav.errors import MjnavError
-from mjnav.planning import StaticMap, build_static_map, distance_field, shortest_path_length
-from mjnav.tiers import TierSpec
+from mjnav.sim.planning import StaticMap, build_static_map, distance_field, shortest_path_length
+from mjnav.sim.tiers import TierSpec
 
 WALL_THICKNESS = 0.15
 """Half-thickness is half this; arena walls and passage walls alike, m."""
