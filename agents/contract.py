@@ -5,7 +5,7 @@ An agent is a TorchRL-style policy: a module that reads a TensorDict with
 optionally ``lidar`` (ranges in m, beam i at 360 i / B degrees CCW from ahead),
 ``pose`` (x, y, yaw) and ``goal`` (x, y), and writes ``action``: an integer in
 0..3 (forward, left, right, stop) or a one-hot of 4. A policy may define
-``reset_episode(info)``; :func:`mjnav.eval.records.run_episode` calls it at every
+``reset_episode(info)``; :func:`mjnav.eval.rollout.run_episode` calls it at every
 reset with ``{"static_map": StaticMap, "spec": TierSpec}``.
 
 :class:`DiscretePolicy` is a small base class for hand-written agents: subclass

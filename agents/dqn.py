@@ -283,7 +283,7 @@ class Validator:
 
     def run(self, actor) -> dict[str, tuple[float, float]]:
         """{tier: (success rate, SPL)} of ``actor`` acting greedily."""
-        from mjnav.eval.records import run_episode
+        from mjnav.eval.rollout import run_episode
 
         results = {}
         for tier, env in self._envs.items():

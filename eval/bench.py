@@ -37,7 +37,7 @@ def run_chunk(tier: str, seeds: Sequence[int], fingerprints: Sequence[str], agen
     import mjnav
     from mjnav.agents.registry import load_agent
     from mjnav.eval.episodes import benchmark_changed
-    from mjnav.eval.records import run_episode
+    from mjnav.eval.rollout import run_episode
     from mjnav.sim.tiers import get_tier
 
     env = mjnav.make_env(tier, world_seeds=list(seeds))

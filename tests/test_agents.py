@@ -12,7 +12,7 @@ from mjnav.errors import MjnavError
 from mjnav.agents import qlearning
 from mjnav.agents.registry import SHIPPED_AGENTS, load_agent
 from mjnav.eval.episodes import validation_seeds
-from mjnav.eval.records import run_episode
+from mjnav.eval.rollout import run_episode
 from mjnav.tasks.navigation import OUTCOMES
 
 TIERS = tuple(mjnav.TIERS)

@@ -151,7 +151,7 @@ def test_shipped_weights_load_and_act(tier):
 
 def test_shipped_weights_drive_an_episode():
     import mjnav
-    from mjnav.eval.records import run_episode
+    from mjnav.eval.rollout import run_episode
 
     env = mjnav.make_env("medium", world_seeds=[2**31 + 5_000_000], max_steps=40)
     record = run_episode(env, dqn.load_policy("medium"), "dqn")

@@ -563,7 +563,7 @@ def record_episode_video(env, policy: Callable, out_path, view: str = "both", wi
     the episode's ``EpisodeRecord`` as a dict. Raises MjnavError for a bad output
     path, view or size, or when no offscreen GL backend is available.
     """
-    from mjnav.eval.records import run_episode
+    from mjnav.eval.rollout import run_episode
 
     video = EpisodeVideo(out_path, view, width, height, fps, agent_name, progress)
     with video:

@@ -1,0 +1,39 @@
+"""The task's interface in one place: action indices, the 12-value state layout,
+reward term and outcome names.
+
+Everything that reads an action, the state vector or a reward term (the composer
+task, the TorchRL and Gymnasium front-ends, the agents, the episode records)
+takes these names from here.
+"""
+
+from __future__ import annotations
+
+from mjnav.sim.lidar import N_SECTORS
+
+FORWARD, LEFT, RIGHT, STOP = 0, 1, 2, 3
+"""The paper's four discrete actions (Sec. 3); their twists live in ``ActionSpec``."""
+ACTION_NAMES = ("forward", "left", "right", "stop")
+"""Action names by index."""
+N_ACTIONS = len(ACTION_NAMES)
+"""Size of the discrete action space."""
+
+STATE_SIZE = N_SECTORS + 4
+"""The paper's state (Sec. 3): 8 LiDAR sector minima, goal distance, heading error,
+forward speed, yaw rate."""
+STATE_SECTORS = slice(0, N_SECTORS)
+"""``state[STATE_SECTORS]``: LiDAR sector minima / max range (sector k at 45k deg CCW from ahead)."""
+STATE_GOAL_DISTANCE = N_SECTORS
+"""``state[8]``: goal distance / arena diagonal, clipped to 1."""
+STATE_HEADING_ERROR = N_SECTORS + 1
+"""``state[9]``: heading error to the goal / pi, in [-1, 1] (+ = goal to the left)."""
+STATE_FORWARD_SPEED = N_SECTORS + 2
+"""``state[10]``: forward speed / the robot's maximum linear speed."""
+STATE_YAW_RATE = N_SECTORS + 3
+"""``state[11]``: yaw rate / the robot's maximum angular speed."""
+
+REWARD_TERMS = ("goal", "collision", "tipover", "time", "progress", "turn_reversal")
+"""Names of the reward terms (paper Eq. 1); they sum to the step's reward."""
+OUTCOMES = ("success", "collision", "tipped", "timeout")
+"""How an episode ends (``diverged`` is added when MuJoCo reports an invalid state)."""
+OUTCOME_FLAGS = ("success", "collision", "tipped")
+"""Outcomes that terminate an episode (discount 0); a timeout truncates it."""
