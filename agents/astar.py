@@ -22,7 +22,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
-from mjnav.agents.contract import FORWARD, LEFT, RIGHT, STOP, DiscretePolicy, lidar_points, wrap_angle
+from mjnav.agents.contract import DiscretePolicy, lidar_points
+from mjnav.sim.geometry import wrap_angle
+from mjnav.tasks.spaces import FORWARD, LEFT, RIGHT, STOP
 from mjnav.sim.planning import StaticMap, shortest_path
 
 
@@ -176,8 +178,7 @@ class AStarAgent(DiscretePolicy):
         if len(pts) == 0:
             return pts
         m = self._static_map
-        cols = np.clip(np.floor((pts[:, 0] - m.origin[0]) / m.cell_size).astype(int), 0, m.shape[1] - 1)
-        rows = np.clip(np.floor((pts[:, 1] - m.origin[1]) / m.cell_size).astype(int), 0, m.shape[0] - 1)
+        rows, cols = m.world_to_cells(pts)
         return pts[m.clearance[rows, cols] > self.config.static_tolerance]
 
     def _path_blocked(self, xy, hits) -> bool:

@@ -14,24 +14,17 @@ it and implement :meth:`DiscretePolicy.act`.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import torch
 from tensordict.nn import TensorDictModuleBase
 
-FORWARD, LEFT, RIGHT, STOP = 0, 1, 2, 3
-"""The paper's four discrete actions (Sec. 3)."""
+from mjnav.sim.geometry import beam_angles, wrap_angle
+from mjnav.tasks.spaces import FORWARD, LEFT, N_ACTIONS, RIGHT, STATE_SIZE, STOP
 
-
-def wrap_angle(angle: float) -> float:
-    """Angle wrapped to [-pi, pi)."""
-    return (angle + math.pi) % (2 * math.pi) - math.pi
-
-
-def beam_angles(n_beams: int) -> np.ndarray:
-    """Body-frame angle (rad) of each LiDAR beam: beam i at 2 pi i / n CCW from ahead."""
-    return np.arange(n_beams) * (2 * math.pi / n_beams)
+# Re-exported for plug-in authors: the action indices and the angle helpers an
+# agent needs, defined once in the task's interface and the simulation's geometry.
+__all__ = ["FORWARD", "LEFT", "RIGHT", "STOP", "N_ACTIONS", "STATE_SIZE", "DiscretePolicy", "beam_angles",
+           "lidar_points", "wrap_angle"]
 
 
 def lidar_points(lidar: np.ndarray, pose: np.ndarray, max_range: float) -> np.ndarray:

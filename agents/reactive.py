@@ -18,7 +18,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
-from mjnav.agents.contract import FORWARD, LEFT, RIGHT, STOP, DiscretePolicy, beam_angles
+from mjnav.agents.contract import DiscretePolicy
+from mjnav.sim.geometry import beam_angles, wrap_angle
+from mjnav.tasks.spaces import FORWARD, LEFT, RIGHT, STATE_HEADING_ERROR, STOP
 
 
 @dataclass(frozen=True)
@@ -63,7 +65,7 @@ class ReactiveAgent(DiscretePolicy):
             return np.ones(n, bool)
         r = np.maximum(lidar[close], 1e-3)
         half_width = np.arcsin(np.minimum(1.0, cfg.robot_radius / r))
-        diff = np.abs((angles[:, None] - angles[close][None, :] + math.pi) % (2 * math.pi) - math.pi)
+        diff = np.abs(wrap_angle(angles[:, None] - angles[close][None, :]))
         return ~np.any(diff <= half_width[None, :], axis=1)
 
     def act(self, state, lidar, pose, goal) -> int:
@@ -71,8 +73,8 @@ class ReactiveAgent(DiscretePolicy):
         cfg = self.config
         n = len(lidar)
         angles = beam_angles(n)
-        signed = (angles + math.pi) % (2 * math.pi) - math.pi
-        goal_bearing = float(state[9]) * math.pi
+        signed = wrap_angle(angles)
+        goal_bearing = float(state[STATE_HEADING_ERROR]) * math.pi
         # Erode the free set by the heading tolerance: once the robot points within
         # the tolerance of a chosen direction, straight ahead is free too.
         k = int(math.ceil(cfg.heading_tolerance / (2 * math.pi) * n)) + 1
@@ -83,7 +85,7 @@ class ReactiveAgent(DiscretePolicy):
             # Boxed in: keep turning one way until an opening appears.
             self._turn = self._turn or 1
             return LEFT if self._turn > 0 else RIGHT
-        to_goal = np.abs((signed - goal_bearing + math.pi) % (2 * math.pi) - math.pi)
+        to_goal = np.abs(wrap_angle(signed - goal_bearing))
         cost = to_goal + cfg.turn_weight * np.abs(signed)
         cost = np.where(free, cost, np.inf)
         choice = float(signed[int(np.argmin(cost))])

@@ -15,6 +15,7 @@ import os
 import pathlib
 import sys
 
+from mjnav.agents import astar, dqn, qlearning, reactive
 from mjnav.errors import MjnavError
 
 SHIPPED_AGENTS = ("astar", "qlearning", "reactive", "dqn")
@@ -30,19 +31,16 @@ def display_name(name: str) -> str:
 
 def _load_dqn(tier: str):
     try:
-        from mjnav.agents import dqn
-    except ModuleNotFoundError as e:
-        if e.name in ("mjnav.agents.dqn",):
-            raise MjnavError("the DQN weights are not available: mjnav.agents.dqn is not installed") from None
-        raise
-    if not hasattr(dqn, "load_policy"):
-        raise MjnavError("the DQN weights are not available: mjnav.agents.dqn has no load_policy()")
-    try:
         return dqn.load_policy(tier)
     except MjnavError as e:
         raise MjnavError(f"the DQN weights are not available for tier {tier!r}: {e}") from None
     except (FileNotFoundError, OSError) as e:
         raise MjnavError(f"the DQN weights are not available for tier {tier!r}: {e}") from None
+
+
+_FACTORIES = {"astar": astar.make_policy, "qlearning": qlearning.make_policy, "reactive": reactive.make_policy,
+              "dqn": _load_dqn}
+"""Shipped agent name -> ``factory(tier)``."""
 
 
 def _import_plugin_module(module_name: str):
@@ -99,17 +97,8 @@ def load_agent(name_or_path: str, tier: str):
     if not isinstance(name_or_path, str) or not name_or_path.strip():
         raise MjnavError(f"agent name must be a non-empty string, got {name_or_path!r}")
     name = name_or_path.strip()
-    if name == "astar":
-        from mjnav.agents.astar import make_policy
-        return make_policy(tier)
-    if name == "reactive":
-        from mjnav.agents.reactive import make_policy
-        return make_policy(tier)
-    if name == "qlearning":
-        from mjnav.agents.qlearning import make_policy
-        return make_policy(tier)
-    if name == "dqn":
-        return _load_dqn(tier)
+    if name in _FACTORIES:
+        return _FACTORIES[name](tier)
     if ":" in name:
         return load_plugin(name, tier)
     raise MjnavError(f"unknown agent {name!r}; shipped agents: {', '.join(SHIPPED_AGENTS)}, "

@@ -9,17 +9,33 @@ are put back in set order, so the output equals that of ``workers=1``.
 
 from __future__ import annotations
 
+import io
 import json
 import math
 import multiprocessing
-import os
 import pathlib
+import queue
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
 from typing import Callable, Optional, Sequence
 
+import numpy as np
+import torch
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from tqdm import tqdm
+
+from mjnav import __version__
+from mjnav.agents.registry import display_name, load_agent
+from mjnav.envs.dm import make_env
 from mjnav.errors import MjnavError
+from mjnav.eval.episodes import benchmark_changed, load_episode_set
+from mjnav.eval.metrics import aggregate
+from mjnav.eval.records import EpisodeRecord
+from mjnav.eval.rollout import run_episode
+from mjnav.io import write_bytes_atomic
+from mjnav.sim.tiers import get_tier
 
 TABLE_COLUMNS = ("Algorithm", "Success Rate (%)", "SPL", "Collision Count", "Navigation Time (s)",
                  "Timeouts", "Tip-overs")
@@ -34,13 +50,7 @@ def run_chunk(tier: str, seeds: Sequence[int], fingerprints: Sequence[str], agen
     generator is caught here as well as by the loader. Returns record dicts in
     (agent, episode) order.
     """
-    import mjnav
-    from mjnav.agents.registry import load_agent
-    from mjnav.eval.episodes import benchmark_changed
-    from mjnav.eval.rollout import run_episode
-    from mjnav.sim.tiers import get_tier
-
-    env = mjnav.make_env(tier, world_seeds=list(seeds))
+    env = make_env(tier, world_seeds=list(seeds))
     set_id = get_tier(tier).id
     out = []
     for agent in agents:
@@ -67,11 +77,10 @@ def run_chunk(tier: str, seeds: Sequence[int], fingerprints: Sequence[str], agen
 _progress_queue = None
 
 
-def _init_worker(queue) -> None:
+def _init_worker(progress_queue) -> None:
+    # Spawned workers inherit the parent's environment (MUJOCO_GL included).
     global _progress_queue
-    _progress_queue = queue
-    os.environ.setdefault("MUJOCO_GL", "egl")
-    import torch
+    _progress_queue = progress_queue
     torch.set_num_threads(1)
 
 
@@ -92,8 +101,6 @@ def run_bench(tiers: Sequence[str], agents: Sequence[str], episodes: int | None 
 
     Returns the results document (see :func:`results_document`).
     """
-    from mjnav.eval.episodes import load_episode_set
-
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise MjnavError(f"workers must be a positive integer, got {workers!r}")
     if not agents:
@@ -102,7 +109,6 @@ def run_bench(tiers: Sequence[str], agents: Sequence[str], episodes: int | None 
     total = sum(len(s) for s in sets.values()) * len(agents)
     bar = None
     if progress:
-        from tqdm import tqdm
         bar = tqdm(total=total, desc="mjnav bench", unit="ep", file=sys.stderr)
     started = time.time()
     chunks = []  # (tier, episode indices)
@@ -119,18 +125,18 @@ def run_bench(tiers: Sequence[str], agents: Sequence[str], episodes: int | None 
                                          agents, on_episode=(bar.update if bar is not None else None)))
         else:
             ctx = multiprocessing.get_context("spawn")
-            queue = ctx.Queue()
+            progress_queue = ctx.Queue()
             with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_worker,
-                                     initargs=(queue,)) as pool:
+                                     initargs=(progress_queue,)) as pool:
                 futures = [pool.submit(_worker_chunk, tier, [sets[tier].seeds[i] for i in idx],
                                        [sets[tier].fingerprints[i] for i in idx], list(agents))
                            for tier, idx in chunks]
                 while not all(f.done() for f in futures):
                     try:
-                        queue.get(timeout=0.2)
+                        progress_queue.get(timeout=0.2)
                         if bar is not None:
                             bar.update(1)
-                    except Exception:  # queue.Empty
+                    except queue.Empty:
                         pass
                 results = [f.result() for f in futures]
             if bar is not None:
@@ -167,10 +173,6 @@ def _json_safe(value):
 def results_document(records: list[dict], sets: dict, agents: Sequence[str], workers: int = 1,
                      wall_time_s: float | None = None) -> dict:
     """Aggregates per tier and agent, the per-episode records and the versions."""
-    from mjnav import __version__
-    from mjnav.eval.metrics import aggregate
-    from mjnav.eval.records import EpisodeRecord
-
     tiers = {}
     for tier, episode_set in sets.items():
         per_agent = {}
@@ -191,8 +193,6 @@ def results_document(records: list[dict], sets: dict, agents: Sequence[str], wor
 
 def write_json_atomic(path, document: dict) -> pathlib.Path:
     """Write the results as JSON via a temporary file and ``os.replace``: never half-written."""
-    from mjnav.io import write_bytes_atomic
-
     text = json.dumps(_json_safe(document), indent=1, allow_nan=False) + "\n"
     return write_bytes_atomic(path, text.encode())
 
@@ -203,8 +203,6 @@ def _fmt(value, pattern):
 
 def format_table(document: dict, tier: str) -> str:
     """The paper's Table 2 for one tier, as aligned text."""
-    from mjnav.agents.registry import display_name
-
     t = document["tiers"][tier]
     rows = [TABLE_COLUMNS]
     for agent, m in t["agents"].items():
@@ -223,8 +221,6 @@ def format_table(document: dict, tier: str) -> str:
 
 def format_tier_success_table(document: dict) -> str:
     """Success Rate (%) per agent and tier, like the paper's Section 5."""
-    from mjnav.agents.registry import display_name
-
     tiers = list(document["tiers"])
     rows = [("Algorithm", *[f"{t} ({document['tiers'][t]['episode_set']})" for t in tiers])]
     for agent in document["agents"]:
@@ -248,12 +244,6 @@ def plot_results(document: dict, path) -> pathlib.Path:
 
     Uses matplotlib's Agg canvas directly, so no global backend is changed.
     """
-    import numpy as np
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    from mjnav.agents.registry import display_name
-
     path = pathlib.Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tiers = list(document["tiers"])
@@ -278,10 +268,6 @@ def plot_results(document: dict, path) -> pathlib.Path:
     episodes = ", ".join(f"{document['tiers'][t]['episode_set']}: {document['tiers'][t]['episodes']} ep"
                          for t in tiers)
     fig.suptitle(f"mjnav bench ({episodes})")
-    import io
-
-    from mjnav.io import write_bytes_atomic
-
     buffer = io.BytesIO()
     fig.savefig(buffer, dpi=110, format=(path.suffix.lstrip(".") or "png"))
     return write_bytes_atomic(path, buffer.getvalue())

@@ -1,6 +1,6 @@
 """Versioned held-out episode sets and the validation seeds used while training.
 
-A held-out set ``eval/episodes/<tier>-<version>.json`` lists, for each evaluation
+A held-out set ``eval/episode_sets/<tier>-<version>.json`` lists, for each evaluation
 episode, its world seed and the :meth:`World.fingerprint` of the world that seed
 generates (terrain, obstacles, mover paths, start, goal). Episode i takes the
 i-th seed counting up from :data:`mjnav.seeds.BENCHMARK_SEED_BASE` whose world
@@ -13,23 +13,23 @@ the code now builds different worlds for the same tier version: the benchmark
 changed, and the tier's version must be bumped (with a new set written) instead
 of editing a published one.
 
-Write the sets with ``python -m mjnav.eval.episodes --tier all``.
+Write the sets with ``mjnav episodes --tier all``.
 """
 
 from __future__ import annotations
 
-import argparse
 import json
-import os
 import pathlib
-import sys
 from dataclasses import dataclass
 
+from mjnav import __version__
 from mjnav.errors import MjnavError
+from mjnav.io import write_bytes_atomic
 from mjnav.seeds import BENCHMARK_SEED_BASE, VALIDATION_SEED_BASE
 from mjnav.sim.tiers import TIERS, TierSpec, get_tier
+from mjnav.sim.world import generate_world
 
-EPISODES_DIR = pathlib.Path(__file__).resolve().parent / "episodes"
+EPISODES_DIR = pathlib.Path(__file__).resolve().parent / "episode_sets"
 """Where the published sets live."""
 DEFAULT_EPISODES = 100
 """Episodes per held-out set (issue: 'default 100')."""
@@ -68,8 +68,6 @@ def generatable_seeds(tier: "str | TierSpec", base: int, n: int):
 
     Returns a list of (seed, World) pairs.
     """
-    from mjnav.sim.world import generate_world
-
     spec = _spec(tier)
     if not isinstance(n, int) or isinstance(n, bool) or n <= 0:
         raise MjnavError(f"episode count must be a positive integer, got {n!r}")
@@ -115,7 +113,6 @@ def write_episode_set(tier: str, n: int = DEFAULT_EPISODES, directory=EPISODES_D
         raise MjnavError(f"{path} exists: a published set is not rewritten; bump the tier version "
                          f"in mjnav/sim/tiers.py to publish a new one")
     pairs = generatable_seeds(spec, BENCHMARK_SEED_BASE, n)
-    from mjnav import __version__
     doc = {
         "tier": spec.name,
         "version": spec.version,
@@ -125,11 +122,7 @@ def write_episode_set(tier: str, n: int = DEFAULT_EPISODES, directory=EPISODES_D
                       "shortest_path_length": round(world.shortest_path_length, 4)}
                      for i, (seed, world) in enumerate(pairs)],
     }
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(json.dumps(doc, indent=1) + "\n")
-    os.replace(tmp, path)
-    return path
+    return write_bytes_atomic(path, (json.dumps(doc, indent=1) + "\n").encode())
 
 
 def load_episode_set(tier: "str | TierSpec", n: int | None = None, verify: bool = True,
@@ -150,7 +143,7 @@ def load_episode_set(tier: "str | TierSpec", n: int | None = None, verify: bool 
     path = set_path(spec.name, spec.version, directory)
     if not path.is_file():
         raise MjnavError(f"no held-out episode set for {spec.id} ({path}); write it with "
-                         f"`python -m mjnav.eval.episodes --tier {spec.name}`")
+                         f"`mjnav episodes --tier {spec.name}`")
     doc = json.loads(path.read_text())
     if doc.get("tier") != spec.name or doc.get("version") != spec.version:
         raise MjnavError(f"{path} holds {doc.get('tier')}-{doc.get('version')}, not {spec.id}")
@@ -162,7 +155,6 @@ def load_episode_set(tier: "str | TierSpec", n: int | None = None, verify: bool 
     episode_set = EpisodeSet(spec.name, spec.version, tuple(int(e["world_seed"]) for e in episodes[:n]),
                              tuple(str(e["fingerprint"]) for e in episodes[:n]))
     if verify:
-        from mjnav.sim.world import generate_world
         for seed, expected in zip(episode_set.seeds, episode_set.fingerprints):
             try:
                 actual = generate_world(spec, seed).fingerprint()
@@ -179,25 +171,4 @@ def benchmark_changed(set_id: str, seed: int, detail: str) -> MjnavError:
     return MjnavError(
         f"held-out set {set_id}: world seed {seed} regenerates a different world ({detail}). "
         f"The benchmark changed: bump the version of tier {tier!r} in mjnav/sim/tiers.py and write a new set "
-        f"with `python -m mjnav.eval.episodes --tier {tier}` instead of editing the published one")
-
-
-def main(argv=None) -> int:
-    """``python -m mjnav.eval.episodes``: write held-out sets."""
-    parser = argparse.ArgumentParser(prog="python -m mjnav.eval.episodes", description="write held-out episode sets")
-    parser.add_argument("--tier", default="all", help="low, medium, high or all (default)")
-    parser.add_argument("--episodes", type=int, default=DEFAULT_EPISODES)
-    parser.add_argument("--overwrite", action="store_true", help="replace an existing file (unpublished sets only)")
-    args = parser.parse_args(argv)
-    tiers = list(TIERS) if args.tier == "all" else [args.tier]
-    try:
-        for tier in tiers:
-            print(write_episode_set(tier, args.episodes, overwrite=args.overwrite))
-    except MjnavError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())
+        f"with `mjnav episodes --tier {tier}` instead of editing the published one")

@@ -29,6 +29,7 @@ import math
 from typing import Sequence
 
 import numpy as np
+from scipy import stats
 
 from mjnav.eval.records import EpisodeRecord
 
@@ -106,20 +107,21 @@ def mean_path_length(records: Sequence[EpisodeRecord]) -> float:
 
 def bootstrap_ci(values: np.ndarray, level: float = 0.95, samples: int = BOOTSTRAP_SAMPLES,
                  seed: int = BOOTSTRAP_SEED) -> tuple[float, float]:
-    """Percentile bootstrap interval of the mean of per-episode ``values``.
+    """Percentile bootstrap interval of the mean of per-episode ``values``
+    (``scipy.stats.bootstrap``).
 
     Episodes are resampled with replacement ``samples`` times using a generator
-    seeded with ``seed``; returns the (lower, upper) quantiles for ``level``.
+    seeded with ``seed``; returns the (lower, upper) percentiles for ``level``.
     """
     values = np.asarray(values, float)
     if values.size == 0:
         raise ValueError("bootstrap needs at least one value")
-    rng = np.random.default_rng(seed)
-    idx = rng.integers(0, values.size, size=(samples, values.size))
-    means = values[idx].mean(axis=1)
-    alpha = (1.0 - level) / 2.0
-    lo, hi = np.quantile(means, [alpha, 1.0 - alpha])
-    return float(lo), float(hi)
+    if values.size == 1:
+        # Every resample of a single episode is that episode (scipy needs two).
+        return float(values[0]), float(values[0])
+    result = stats.bootstrap((values,), np.mean, n_resamples=samples, confidence_level=level,
+                             method="percentile", vectorized=True, rng=np.random.default_rng(seed))
+    return float(result.confidence_interval.low), float(result.confidence_interval.high)
 
 
 def success_rate_ci(records: Sequence[EpisodeRecord], level: float = 0.95) -> tuple[float, float]:

@@ -13,31 +13,22 @@ import importlib
 import os
 import sys
 
-COMMANDS = ("perf", "bench", "train", "render")
+from mjnav.errors import MjnavError
 
-
-def _available_commands():
-    found = []
-    for name in COMMANDS:
-        try:
-            found.append((name, importlib.import_module(f"mjnav.commands.{name}")))
-        except ModuleNotFoundError as e:
-            if e.name != f"mjnav.commands.{name}":
-                raise
-    return found
+COMMANDS = ("bench", "train", "render", "perf", "episodes")
+"""Subcommands, one module each under ``mjnav/commands/``, in ``--help`` order."""
 
 
 def main(argv=None) -> int:
     """Entry point of the ``mjnav`` console script."""
     os.environ.setdefault("MUJOCO_GL", "egl")
-    from mjnav.errors import MjnavError
-
+    # The commands are imported only now: importing mujoco and dm_control reads
+    # MUJOCO_GL once, so it must be set first (``import mjnav`` loads neither).
+    modules = {name: importlib.import_module(f"mjnav.commands.{name}") for name in COMMANDS}
     parser = argparse.ArgumentParser(prog="mjnav", description="MuJoCo navigation benchmark")
     sub = parser.add_subparsers(dest="command", required=True)
-    modules = {}
-    for name, module in _available_commands():
+    for module in modules.values():
         module.add_parser(sub)
-        modules[name] = module
     args = parser.parse_args(argv)
     try:
         return int(modules[args.command].run(args) or 0)

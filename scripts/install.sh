@@ -14,5 +14,8 @@ PY="${PYTHON:-python3}"
 python -m pip install -q --upgrade pip
 # Pinned first: an unpinned torch resolves to a multi-GB CUDA build.
 python -m pip install -q "torch==2.13.0"
-python -m pip install -q -e ".[test]"
+# setuptools prints an information notice ("Editable installation ... folders with the
+# same name as your package") for every editable install of a package-dir layout like
+# ours; it is expected and not a problem, so it is filtered here (and only here).
+PYTHONWARNINGS="ignore:Editable installation" python -m pip install -q -e ".[test]"
 echo "mjnav installed in .venv"

@@ -33,14 +33,11 @@ from mjnav.errors import MjnavError
 from mjnav.sim.lidar import ScanProcessor
 from mjnav.sim.robot import DiffDriveRobot, twist_to_wheel_speeds
 from mjnav.seeds import TRAIN_SEED_LIMIT
+from mjnav.tasks.spaces import ACTION_NAMES, LEFT, N_ACTIONS, REWARD_TERMS, RIGHT, STATE_SIZE
 from mjnav.sim.tiers import TierSpec
 from mjnav.sim.world import World, generate_world
 
-N_ACTIONS = 4
-ACTION_NAMES = ("forward", "left", "right", "stop")
-OUTCOMES = ("success", "collision", "tipped", "timeout")
-REWARD_TERMS = ("goal", "collision", "tipover", "time", "progress", "turn_reversal")
-_REVERSALS = {(1, 2), (2, 1)}
+_REVERSALS = {(LEFT, RIGHT), (RIGHT, LEFT)}
 _SENSOR_OFF = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
 CONTACT_CHECK_MARGIN = 0.15
 """Slack (m) added to the reach + closing distance that gates the per-substep collision check."""
@@ -76,7 +73,7 @@ class Navigate(composer.Task):
         # Shape/dtype templates: composer probes observables once at compile time,
         # before the first episode exists.
         self._obs: dict[str, np.ndarray] = {
-            "state": np.zeros(12, np.float32), "lidar": np.zeros(spec.lidar.beams, np.float32),
+            "state": np.zeros(STATE_SIZE, np.float32), "lidar": np.zeros(spec.lidar.beams, np.float32),
             "pose": np.zeros(3), "goal": np.zeros(2)}
         self._observables = {}
         for key in ("state", "lidar", "pose", "goal"):
@@ -133,7 +130,6 @@ class Navigate(composer.Task):
 
     def after_compile(self, physics, random_state):
         model = physics.model.ptr
-        ngeom = model.ngeom
         self._robot_geom_ids = np.asarray(physics.bind(self._robot.mjcf_model.find_all("geom")).element_id)
         # Only robot geoms have a contype, so every contact involves the robot and a
         # contact with an obstacle geom is a collision (one lookup per substep).
@@ -364,7 +360,7 @@ class Navigate(composer.Task):
         self._goal_distance = math.hypot(dx, dy)
         bearing = math.atan2(dy, dx) - yaw
         heading_error = math.atan2(math.sin(bearing), math.cos(bearing))
-        state = np.empty(12, np.float32)
+        state = np.empty(STATE_SIZE, np.float32)
         state[:8] = self._scan_processor.sector_minima(scan)
         state[:8] /= spec.lidar.max_range
         state[8:] = (min(self._goal_distance / self._diagonal, 1.0), heading_error / math.pi,

@@ -13,7 +13,8 @@ from mjnav.agents import qlearning
 from mjnav.agents.registry import SHIPPED_AGENTS, load_agent
 from mjnav.eval.episodes import validation_seeds
 from mjnav.eval.rollout import run_episode
-from mjnav.tasks.navigation import OUTCOMES
+from mjnav.tasks.spaces import OUTCOMES
+from mjnav.training.qlearning import train as train_qlearning
 
 TIERS = tuple(mjnav.TIERS)
 BASELINES = ("astar", "reactive", "qlearning")
@@ -94,7 +95,7 @@ def test_qlearning_discretisation_covers_the_table():
 
 
 def test_qlearning_train_writes_a_loadable_table(tmp_path):
-    path = qlearning.train("low", 2, seed=3, out_dir=tmp_path, progress=False)
+    path = train_qlearning("low", 2, seed=3, out_dir=tmp_path, progress=False)
     assert path == tmp_path / "qlearning_low.npz"
     note = json.loads((tmp_path / "qlearning_low.json").read_text())
     assert note["episodes"] == 2 and "command" in note
@@ -102,7 +103,7 @@ def test_qlearning_train_writes_a_loadable_table(tmp_path):
     td = TensorDict({"observation": torch.zeros(12)}, batch_size=[])
     assert 0 <= int(policy(td)["action"]) < 4
     with pytest.raises(MjnavError):
-        qlearning.train("extreme", 2, seed=0, out_dir=tmp_path, progress=False)
+        train_qlearning("extreme", 2, seed=0, out_dir=tmp_path, progress=False)
 
 
 def test_shipped_qlearning_table_and_note():

@@ -5,6 +5,7 @@ import json
 import pytest
 
 import mjnav
+from mjnav.cli import main
 from mjnav.errors import MjnavError
 from mjnav.eval import episodes
 from mjnav.seeds import BENCHMARK_SEED_BASE, TRAIN_SEED_LIMIT, VALIDATION_SEED_BASE
@@ -76,3 +77,25 @@ def test_bad_requests(tmp_path):
         episodes.load_episode_set("low", 10_000, verify=False)
     with pytest.raises(MjnavError, match="unknown tier"):
         episodes.load_episode_set("extreme")
+
+
+def test_episodes_command_writes_a_set_atomically_and_refuses_to_rewrite(tmp_path, capsys):
+    assert main(["episodes", "--tier", "low", "--episodes", "2", "--dir", str(tmp_path)]) == 0
+    doc = json.loads((tmp_path / "low-v1.json").read_text())
+    published = json.loads(episodes.set_path("low").read_text())
+    assert doc["episodes"] == published["episodes"][:2]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["low-v1.json"]  # no temp file left
+    assert main(["episodes", "--tier", "low", "--episodes", "2", "--dir", str(tmp_path)]) == 2
+    assert "not rewritten" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("argv", [["--tier", "moon"], ["--tier", "low", "--episodes", "0"]])
+def test_episodes_command_bad_input_is_one_line(argv, capsys, tmp_path):
+    assert main(["episodes", *argv, "--dir", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("mjnav episodes: error:") and "\n" not in err
+
+
+def test_episodes_command_check(capsys):
+    assert main(["episodes", "--tier", "low", "--check"]) == 0
+    assert "low-v1: 100 episodes regenerate" in capsys.readouterr().out

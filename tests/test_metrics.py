@@ -84,3 +84,17 @@ def test_aggregate_keys_and_empty_input():
     with pytest.raises(ValueError):
         metrics.aggregate([])
     assert np.isfinite(agg["spl"])
+
+
+def test_bootstrap_matches_a_hand_written_percentile_bootstrap():
+    """scipy's percentile bootstrap resamples exactly as the hand-written one it replaced
+    (same generator, same draws): the intervals agree to rounding."""
+    values = np.array([1.0 if i % 3 else 0.0 for i in range(50)]) * np.linspace(0.5, 1.0, 50)
+    rng = np.random.default_rng(metrics.BOOTSTRAP_SEED)
+    idx = rng.integers(0, values.size, size=(metrics.BOOTSTRAP_SAMPLES, values.size))
+    expected = np.quantile(values[idx].mean(axis=1), [0.025, 0.975])
+    assert np.allclose(metrics.bootstrap_ci(values), expected, rtol=0, atol=1e-12)
+
+
+def test_bootstrap_of_one_episode_is_that_episode():
+    assert metrics.bootstrap_ci(np.array([0.7])) == (0.7, 0.7)

@@ -11,7 +11,8 @@ import torch
 import mjnav
 from mjnav.errors import MjnavError
 from mjnav.sim.tiers import TIERS
-from mjnav.envs.torchrl_env import OUTCOME_FLAGS, REWARD_TERMS, make_torchrl_env
+from mjnav.envs.torchrl_env import make_torchrl_env
+from mjnav.tasks.spaces import OUTCOME_FLAGS, REWARD_TERMS
 
 
 def _terms_sum(td):

@@ -1,18 +1,21 @@
-"""Environment factories."""
+"""The dm_env front-end: ``make_env`` builds a composer ``Environment`` for one tier."""
 
 from __future__ import annotations
 
 from typing import Any, Sequence
 
+import numpy as np
+
 from mjnav.errors import MjnavError
+from mjnav.sim.physics import NavEnvironment
 from mjnav.sim.tiers import TierSpec, get_tier
+from mjnav.tasks.navigation import Navigate
 
 
 def check_seed(seed: Any, what: str = "seed") -> int:
     """Return ``seed`` as an int, or raise MjnavError for anything but a non-negative integer."""
     if isinstance(seed, bool) or not isinstance(seed, int):
         try:
-            import numpy as np
             if isinstance(seed, np.integer):
                 seed = int(seed)
             else:
@@ -37,9 +40,6 @@ def make_env(tier: "str | TierSpec" = "medium", seed: int = 0,
       **overrides: TierSpec fields to change, e.g. ``n_moving=0`` or
         ``lidar={"beams": 36}``. Unknown names raise an error listing the valid ones.
     """
-    from mjnav.sim.physics import NavEnvironment
-    from mjnav.tasks.navigation import Navigate
-
     spec = get_tier(tier, **overrides)
     seed = check_seed(seed)
     if world_seeds is not None:

@@ -23,7 +23,9 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from mjnav.envs.dm import check_seed, make_env
 from mjnav.sim.tiers import TIERS
+from mjnav.tasks.spaces import N_ACTIONS, STATE_SIZE
 
 ENV_IDS = {name: f"mjnav/Navigate-{name}-{spec.version}" for name, spec in TIERS.items()}
 """Gymnasium id of each tier."""
@@ -35,16 +37,14 @@ class NavigateEnv(gym.Env):
     metadata = {"render_modes": []}
 
     def __init__(self, tier: str = "medium", **overrides: Any):
-        from mjnav.envs.dm import make_env
-
         self._env = make_env(tier, seed=0, **overrides)
         spec = self._env.task.spec
         self.tier_spec = spec
         self.observation_space = spaces.Dict({
-            "state": spaces.Box(-1.0, 1.0, shape=(12,), dtype=np.float32),
+            "state": spaces.Box(-1.0, 1.0, shape=(STATE_SIZE,), dtype=np.float32),
             "lidar": spaces.Box(0.0, spec.lidar.max_range, shape=(spec.lidar.beams,), dtype=np.float32),
         })
-        self.action_space = spaces.Discrete(4)
+        self.action_space = spaces.Discrete(N_ACTIONS)
 
     def _observation(self, timestep) -> dict:
         obs = timestep.observation
@@ -67,7 +67,6 @@ class NavigateEnv(gym.Env):
         """Start an episode on a new world; ``seed`` reseeds the world draws."""
         super().reset(seed=seed)
         if seed is not None:
-            from mjnav.envs.dm import check_seed
             self._env.random_state.seed(check_seed(seed))
         timestep = self._env.reset()
         return self._observation(timestep), self._info(timestep)

@@ -34,9 +34,8 @@ from torchrl.envs import EnvBase
 
 from mjnav.envs.dm import check_seed, make_env
 from mjnav.errors import MjnavError
+from mjnav.tasks.spaces import N_ACTIONS, OUTCOME_FLAGS, REWARD_TERMS, STATE_SIZE
 
-OUTCOME_FLAGS = ("success", "collision", "tipped")
-REWARD_TERMS = ("goal", "collision", "tipover", "time", "progress", "turn_reversal")
 
 
 def _world_seed(seed: int, index: int) -> int:
@@ -67,19 +66,19 @@ class NavigationEnv(EnvBase):
         flag = lambda: Categorical(2, shape=(*bs, 1), dtype=torch.bool)  # noqa: E731
         scalar = lambda: Unbounded(shape=(*bs, 1), dtype=torch.float32)  # noqa: E731
         self.observation_spec = Composite(
-            observation=Bounded(-1.0, 1.0, shape=(*bs, 12), dtype=torch.float32),
+            observation=Bounded(-1.0, 1.0, shape=(*bs, STATE_SIZE), dtype=torch.float32),
             lidar=Bounded(0.0, spec.lidar.max_range, shape=(*bs, beams), dtype=torch.float32),
-            success=flag(), collision=flag(), tipped=flag(),
+            **{name: flag() for name in OUTCOME_FLAGS},
             reward_terms=Composite({name: scalar() for name in REWARD_TERMS}, shape=bs),
             path_length=scalar(), shortest_path_length=scalar(),
             shape=bs,
         )
-        self.action_spec = Categorical(4, shape=bs, dtype=torch.int64)
+        self.action_spec = Categorical(N_ACTIONS, shape=bs, dtype=torch.int64)
         self.reward_spec = Unbounded(shape=(*bs, 1), dtype=torch.float32)
         self.done_spec = Composite(done=flag(), terminated=flag(), truncated=flag(), shape=bs)
         n = num_envs
         # Host-side buffers, one row per world, turned into tensors once per call.
-        self._obs = np.zeros((n, 12), np.float32)
+        self._obs = np.zeros((n, STATE_SIZE), np.float32)
         self._lidar = np.zeros((n, beams), np.float32)
         self._flags = np.zeros((n, 3), bool)
         self._terms = np.zeros((n, len(REWARD_TERMS)), np.float32)
@@ -105,7 +104,7 @@ class NavigationEnv(EnvBase):
         self._lengths[i] = (task.path_length, task.world.shortest_path_length)
         if stepped:
             outcome = task.outcome
-            self._flags[i] = (outcome == "success", outcome == "collision", outcome == "tipped")
+            self._flags[i] = [outcome == name for name in OUTCOME_FLAGS]
             self._terms[i] = [task.reward_terms[k] for k in REWARD_TERMS]
             self._reward[i, 0] = timestep.reward
             last = timestep.last()
@@ -128,7 +127,7 @@ class NavigationEnv(EnvBase):
         data = {
             "observation": t(self._obs),
             "lidar": t(self._lidar),
-            "success": flags[..., 0:1], "collision": flags[..., 1:2], "tipped": flags[..., 2:3],
+            **{name: flags[..., j:j + 1] for j, name in enumerate(OUTCOME_FLAGS)},
             "reward_terms": TensorDict({k: terms[..., j:j + 1] for j, k in enumerate(REWARD_TERMS)},
                                        batch_size=shape),
             "path_length": lengths[..., 0:1], "shortest_path_length": lengths[..., 1:2],

@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 
+from mjnav.sim.geometry import beam_angles
 from mjnav.sim.tiers import LidarSpec
 
 N_SECTORS = 8
@@ -21,7 +22,7 @@ class ScanProcessor:
 
     def __init__(self, spec: LidarSpec):
         self.spec = spec
-        angles = np.arange(spec.beams) * (2 * math.pi / spec.beams)
+        angles = beam_angles(spec.beams)
         width = 2 * math.pi / N_SECTORS
         sector = np.floor(np.mod(angles + width / 2, 2 * math.pi) / width).astype(int)
         self._order = np.argsort(sector, kind="stable")

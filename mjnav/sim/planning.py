@@ -47,6 +47,14 @@ class StaticMap:
         rows, cols = self.shape
         return min(max(row, 0), rows - 1), min(max(col, 0), cols - 1)
 
+    def world_to_cells(self, points) -> tuple[np.ndarray, np.ndarray]:
+        """(rows, cols) index arrays of the cells containing world points ``(N, 2)``,
+        clipped to the grid: the vectorised :meth:`world_to_cell`."""
+        points = np.asarray(points)
+        cols = np.clip(np.floor((points[:, 0] - self.origin[0]) / self.cell_size).astype(int), 0, self.shape[1] - 1)
+        rows = np.clip(np.floor((points[:, 1] - self.origin[1]) / self.cell_size).astype(int), 0, self.shape[0] - 1)
+        return rows, cols
+
     def cell_to_world(self, row, col) -> np.ndarray:
         """World (x, y) of cell centres; accepts scalars or arrays."""
         return np.stack([self.origin[0] + (np.asarray(col) + 0.5) * self.cell_size,
@@ -63,8 +71,7 @@ class StaticMap:
         n = max(2, int(np.ceil(np.linalg.norm(b - a) / (0.5 * self.cell_size))) + 1)
         t = np.linspace(0.0, 1.0, n)[:, None]
         pts = a + t * (b - a)
-        cols = np.clip(np.floor((pts[:, 0] - self.origin[0]) / self.cell_size).astype(int), 0, self.shape[1] - 1)
-        rows = np.clip(np.floor((pts[:, 1] - self.origin[1]) / self.cell_size).astype(int), 0, self.shape[0] - 1)
+        rows, cols = self.world_to_cells(pts)
         return bool(np.all(self.clearance[rows, cols] > radius))
 
 

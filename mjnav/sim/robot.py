@@ -8,6 +8,7 @@ import numpy as np
 from dm_control import composer, mjcf
 
 from mjnav.resources import mjcf_path
+from mjnav.sim.geometry import beam_angles
 from mjnav.sim.tiers import LidarSpec, RobotSpec
 
 
@@ -18,11 +19,6 @@ def twist_to_wheel_speeds(v: float, w: float, robot: RobotSpec) -> tuple[float, 
     w = float(np.clip(w, -robot.max_angular_speed, robot.max_angular_speed))
     half = robot.wheelbase / 2.0
     return (v - w * half) / robot.wheel_radius, (v + w * half) / robot.wheel_radius
-
-
-def beam_angles(beams: int) -> np.ndarray:
-    """Beam directions in the robot frame, rad, counter-clockwise from straight ahead."""
-    return np.arange(beams) * (2.0 * math.pi / beams)
 
 
 class DiffDriveRobot(composer.Entity):

@@ -272,7 +272,7 @@ def _movers(spec, static_map, rng, start, goal):
             mover = MoverPath(kind, waypoints, float(speed), float(radius), float(rng.uniform(0, perimeter)))
             # The whole path must stay clear of walls and static obstacles.
             samples = mover.positions(np.linspace(0, 2 * perimeter / speed, 400))
-            r_, c_ = _cells(static_map, samples)
+            r_, c_ = static_map.world_to_cells(samples)
             if np.any(static_map.clearance[r_, c_] <= radius + 0.1):
                 continue
             p0 = samples[0]
@@ -283,13 +283,6 @@ def _movers(spec, static_map, rng, start, goal):
         else:
             raise MjnavError(f"could not place {spec.n_moving} moving obstacles for tier {spec.name!r}")
     return tuple(movers)
-
-
-def _cells(static_map, pts):
-    cs, (ox, oy) = static_map.cell_size, static_map.origin
-    cols = np.clip(np.floor((pts[:, 0] - ox) / cs).astype(int), 0, static_map.shape[1] - 1)
-    rows = np.clip(np.floor((pts[:, 1] - oy) / cs).astype(int), 0, static_map.shape[0] - 1)
-    return rows, cols
 
 
 def _debris(spec, static_map, heights, rng):

@@ -1,0 +1,46 @@
+"""``mjnav episodes``: write or check the versioned held-out episode sets.
+
+A published set is never rewritten: when the generator changes the worlds of a
+tier, bump the tier's version in ``mjnav/sim/tiers.py`` and write the new
+version's set with this command.
+"""
+
+from __future__ import annotations
+
+from mjnav.errors import MjnavError
+from mjnav.eval.episodes import DEFAULT_EPISODES, EPISODES_DIR, load_episode_set, write_episode_set
+from mjnav.sim.tiers import TIERS
+
+TIER_CHOICES = (*TIERS, "all")
+
+
+def add_parser(subparsers) -> None:
+    """Register ``mjnav episodes``."""
+    p = subparsers.add_parser(
+        "episodes", help="write or check the held-out episode sets",
+        description="Write the held-out episode set of a tier at its current version "
+                    "(eval/episode_sets/<tier>-<version>.json), or check that the published sets "
+                    "still regenerate the same worlds (--check).")
+    p.add_argument("--tier", default="all", help=f"{', '.join(TIER_CHOICES)} (default all)")
+    p.add_argument("--episodes", type=int, default=DEFAULT_EPISODES,
+                   help=f"episodes per set when writing (default {DEFAULT_EPISODES})")
+    p.add_argument("--check", action="store_true",
+                   help="regenerate every world of the published sets and compare fingerprints")
+    p.add_argument("--dir", default=EPISODES_DIR, metavar="DIR",
+                   help="folder of the sets (default: the installed eval/episode_sets)")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace an existing file (only for a version that was never published)")
+
+
+def run(args) -> int:
+    """Write (or check) the sets of the chosen tiers."""
+    if args.tier not in TIER_CHOICES:
+        raise MjnavError(f"unknown tier {args.tier!r}; valid: {', '.join(TIER_CHOICES)}")
+    tiers = list(TIERS) if args.tier == "all" else [args.tier]
+    for tier in tiers:
+        if args.check:
+            episode_set = load_episode_set(tier, verify=True, directory=args.dir)
+            print(f"{episode_set.id}: {len(episode_set)} episodes regenerate their published worlds")
+        else:
+            print(write_episode_set(tier, args.episodes, directory=args.dir, overwrite=args.overwrite))
+    return 0
