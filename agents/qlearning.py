@@ -11,31 +11,32 @@ training world seeds only. Evaluation is epsilon-greedy with a small epsilon
 whose generator is seeded from the episode's first observation, so an episode's
 result does not depend on the process or order that runs it.
 
-Train and ship a table with::
+Only the policy side lives here; the trainer is :mod:`mjnav.training.qlearning`.
+Train a table over all three tiers (cycling episode by episode) and ship it with::
 
-    python -m mjnav.agents.qlearning --tier all --episodes 1200 --seed 0 --out agents/weights
+    mjnav train --agent qlearning --tier all --episodes 800 --seed 0 --out agents/weights
+
+which writes ``agents/weights/qlearning_all.npz`` and the note
+``qlearning_all.json`` (command, seed, wall time, outcomes). :func:`table_path`
+prefers a tier-specific ``qlearning_<tier>.npz`` when one is shipped.
 """
 
 from __future__ import annotations
 
-import argparse
 import hashlib
 import json
 import math
-import os
 import pathlib
-import sys
-import time
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 
 import numpy as np
 
 from mjnav.agents.contract import DiscretePolicy
 from mjnav.errors import MjnavError
+from mjnav.tasks.spaces import N_ACTIONS, STATE_HEADING_ERROR
 
 WEIGHTS_DIR = pathlib.Path(__file__).resolve().parent / "weights"
 """Where the shipped tables live."""
-TRAIN_TIERS = ("low", "medium", "high")
 
 
 @dataclass(frozen=True)
@@ -80,7 +81,7 @@ def discretise(state: np.ndarray, config: QLearningConfig = QLearningConfig(), m
         index = index * 3 + (0 if d < config.near else 1 if d < config.mid else 2)
     for s in SIDE_SECTORS:
         index = index * 2 + (0 if float(state[s]) * max_range < config.near else 1)
-    heading = float(state[9]) * math.pi
+    heading = float(state[STATE_HEADING_ERROR]) * math.pi
     return index * (len(config.heading_edges) + 1) + int(np.searchsorted(config.heading_edges, heading))
 
 
@@ -89,8 +90,8 @@ class QLearningAgent(DiscretePolicy):
 
     def __init__(self, table: np.ndarray, config: QLearningConfig = QLearningConfig()):
         super().__init__()
-        if table.shape != (n_states(config), 4):
-            raise MjnavError(f"Q-table has shape {table.shape}, expected {(n_states(config), 4)}")
+        if table.shape != (n_states(config), N_ACTIONS):
+            raise MjnavError(f"Q-table has shape {table.shape}, expected {(n_states(config), N_ACTIONS)}")
         self.table = table
         self.config = config
         self._rng = None
@@ -107,26 +108,16 @@ class QLearningAgent(DiscretePolicy):
             digest = hashlib.sha256(np.asarray(state, np.float64).tobytes()).digest()
             self._rng = np.random.default_rng(int.from_bytes(digest[:8], "little"))
         if self.config.eval_epsilon > 0 and self._rng.random() < self.config.eval_epsilon:
-            return int(self._rng.integers(4))
+            return int(self._rng.integers(N_ACTIONS))
         return int(np.argmax(self.table[discretise(state, self.config)]))
 
 
-def save_table(path, table: np.ndarray, config: QLearningConfig, meta: dict) -> pathlib.Path:
-    """Write the table and its discretisation to an ``.npz`` file."""
-    path = pathlib.Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp.npz")
-    np.savez(tmp, table=table, config=json.dumps(asdict(config)), meta=json.dumps(meta))
-    os.replace(tmp, path)
-    return path
-
-
 def load_table(path) -> QLearningAgent:
-    """Load a table written by :func:`save_table` as a policy."""
+    """Load a table written by :func:`mjnav.training.qlearning.save_table` as a policy."""
     path = pathlib.Path(path)
     if not path.is_file():
         raise MjnavError(f"Q-learning table {path} does not exist; train one with "
-                         f"`python -m mjnav.agents.qlearning --tier all`")
+                         f"`mjnav train --agent qlearning --tier all`")
     with np.load(path) as data:
         config_dict = json.loads(str(data["config"]))
         config_dict["heading_edges"] = tuple(config_dict["heading_edges"])
@@ -143,93 +134,3 @@ def table_path(tier: str, directory=WEIGHTS_DIR) -> pathlib.Path:
 def make_policy(tier: str = "medium") -> QLearningAgent:
     """The shipped Q-learning policy for ``tier``."""
     return load_table(table_path(tier))
-
-
-def train(tier: str, episodes: int, seed: int, out_dir, progress: bool = True,
-          config: QLearningConfig = QLearningConfig()) -> pathlib.Path:
-    """Train a Q-table and write ``qlearning_<tier>.npz`` (plus a JSON note) into ``out_dir``.
-
-    Args:
-      tier: "low", "medium", "high", or "all" to cycle through the three tiers
-        episode by episode.
-      episodes: training episodes in total.
-      seed: seeds the environments' world-seed draws (training range only) and
-        the exploration.
-      out_dir: folder for the table.
-      progress: show a tqdm progress bar.
-
-    Returns the path of the table file.
-    """
-    import mjnav
-    from mjnav.sim.tiers import TIERS
-
-    tiers = TRAIN_TIERS if tier == "all" else (tier,)
-    if tier != "all" and tier not in TIERS:
-        raise MjnavError(f"unknown tier {tier!r}; valid: {', '.join(TIERS)}, all")
-    if not isinstance(episodes, int) or episodes <= 0:
-        raise MjnavError(f"episodes must be a positive integer, got {episodes!r}")
-    rng = np.random.default_rng(np.random.SeedSequence([seed, 0x51]))
-    envs = [mjnav.make_env(t, seed=seed + k) for k, t in enumerate(tiers)]
-    table = np.zeros((n_states(config), 4))
-    epsilon = config.epsilon_start
-    started = time.time()
-    outcomes: dict[str, int] = {}
-    returns = []
-    bar = None
-    if progress:
-        from tqdm import tqdm
-        bar = tqdm(total=episodes, desc=f"qlearning {tier}", unit="ep", file=sys.stderr)
-    for episode in range(episodes):
-        env = envs[episode % len(envs)]
-        timestep = env.reset()
-        s = discretise(timestep.observation["state"], config)
-        total = 0.0
-        while not timestep.last():
-            a = int(rng.integers(4)) if rng.random() < epsilon else int(np.argmax(table[s]))
-            timestep = env.step(a)
-            s_next = discretise(timestep.observation["state"], config)
-            target = timestep.reward + config.gamma * timestep.discount * table[s_next].max()
-            table[s, a] += config.alpha * (target - table[s, a])
-            s = s_next
-            total += timestep.reward
-        epsilon = max(config.epsilon_end, epsilon * config.epsilon_decay)
-        outcome = env.task.outcome
-        outcomes[outcome] = outcomes.get(outcome, 0) + 1
-        returns.append(total)
-        if bar is not None:
-            bar.update(1)
-            bar.set_postfix(eps=f"{epsilon:.2f}", ret=f"{np.mean(returns[-50:]):.0f}")
-    if bar is not None:
-        bar.close()
-    wall = time.time() - started
-    meta = {"tier": tier, "episodes": episodes, "seed": seed, "wall_time_s": round(wall, 1),
-            "final_epsilon": epsilon, "outcomes": outcomes,
-            "mean_return_last_100": float(np.mean(returns[-100:]))}
-    path = save_table(pathlib.Path(out_dir) / f"qlearning_{tier}.npz", table, config, meta)
-    note = dict(meta, command=f"python -m mjnav.agents.qlearning --tier {tier} --episodes {episodes} "
-                              f"--seed {seed} --out {out_dir}",
-                states_visited=int(np.count_nonzero(np.abs(table).sum(axis=1))), n_states=n_states(config))
-    (path.parent / f"qlearning_{tier}.json").write_text(json.dumps(note, indent=2) + "\n")
-    return path
-
-
-def main(argv=None) -> int:
-    """``python -m mjnav.agents.qlearning``: train and write a table."""
-    parser = argparse.ArgumentParser(prog="python -m mjnav.agents.qlearning", description=train.__doc__.split("\n")[0])
-    parser.add_argument("--tier", default="all", help="low, medium, high or all (default)")
-    parser.add_argument("--episodes", type=int, default=1200, help="training episodes in total")
-    parser.add_argument("--seed", type=int, default=0, help="seed of world draws and exploration")
-    parser.add_argument("--out", default=str(WEIGHTS_DIR), help="output folder")
-    args = parser.parse_args(argv)
-    try:
-        path = train(args.tier, args.episodes, args.seed, args.out)
-    except MjnavError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
-    print(path)
-    return 0
-
-
-if __name__ == "__main__":
-    os.environ.setdefault("MUJOCO_GL", "egl")
-    sys.exit(main())

@@ -87,13 +87,11 @@ def test_workers_2_equals_workers_1_small(tmp_path, capsys):
 
 
 def test_bench_videos_need_a_directory():
-    from mjnav.cli import main
     assert main(["bench", "--tier", "low", "--agents", "reactive", "--episodes", "1", "--videos", "2"]) == 2
 
 
 @pytest.mark.slow
 def test_bench_records_the_scored_episode(tmp_path, capsys):
-    from mjnav.cli import main
     assert main(["bench", "--tier", "low", "--agents", "reactive", "--episodes", "1", "--no-progress",
                  "--video-dir", str(tmp_path), "--videos", "1"]) == 0
     out = capsys.readouterr().out

@@ -1,4 +1,6 @@
-"""The paper's DQN: configuration, training CLI, checkpoints, resume, shipped weights."""
+"""The paper's DQN: configuration, training CLI, checkpoints, resume, shipped weights.
+
+The policy side is :mod:`mjnav.agents.dqn`; training is :mod:`mjnav.training.dqn`."""
 
 from __future__ import annotations
 
@@ -18,6 +20,7 @@ from torch import nn
 from mjnav.agents import dqn
 from mjnav.cli import main
 from mjnav.errors import MjnavError
+from mjnav.training import dqn as training
 
 # A run small enough for CI: short episodes, tiny validation, frequent checkpoints.
 SMOKE_FLAGS = ["--max-steps", "30", "--num-envs", "2", "--frames-per-batch", "4", "--learning-starts", "64",
@@ -26,12 +29,12 @@ SMOKE_FLAGS = ["--max-steps", "30", "--num-envs", "2", "--frames-per-batch", "4"
 
 
 def _steps(run_dir, name="return"):
-    return [step for step, _ in dqn.read_scalar_log(run_dir, name)]
+    return [step for step, _ in training.read_scalar_log(run_dir, name)]
 
 
 # ---- configuration ---------------------------------------------------------------
 def test_config_defaults_are_table_1():
-    cfg = dqn.DQNConfig()
+    cfg = training.DQNConfig()
     assert (cfg.lr, cfg.gamma, cfg.batch_size, cfg.buffer_size) == (1e-3, 0.95, 64, 50_000)
     assert (cfg.episodes, cfg.max_steps, cfg.hidden) == (2000, 500, (128, 64, 32))
     assert (cfg.eps_init, cfg.eps_end, cfg.eps_decay, cfg.target_update_interval) == (1.0, 0.05, 0.995, 500)
@@ -42,8 +45,8 @@ def test_every_config_field_has_a_docstring_and_a_flag():
 
     from mjnav.commands import train as train_cmd
 
-    docs = dqn.config_field_docs()
-    names = [f.name for f in dataclasses.fields(dqn.DQNConfig)]
+    docs = training.config_field_docs()
+    names = [f.name for f in dataclasses.fields(training.DQNConfig)]
     assert set(docs) == set(names)
     table1 = {"episodes", "max_steps", "lr", "gamma", "batch_size", "buffer_size", "hidden", "eps_init",
               "eps_end", "eps_decay"}
@@ -62,11 +65,11 @@ def test_every_config_field_has_a_docstring_and_a_flag():
 
 
 def test_epsilon_schedule_per_episode():
-    cfg = dqn.DQNConfig()
-    assert dqn.epsilon_after(0, cfg) == 1.0
-    assert dqn.epsilon_after(1, cfg) == pytest.approx(0.995)
-    assert dqn.epsilon_after(100, cfg) == pytest.approx(0.995 ** 100)
-    assert dqn.epsilon_after(2000, cfg) == 0.05
+    cfg = training.DQNConfig()
+    assert training.epsilon_after(0, cfg) == 1.0
+    assert training.epsilon_after(1, cfg) == pytest.approx(0.995)
+    assert training.epsilon_after(100, cfg) == pytest.approx(0.995 ** 100)
+    assert training.epsilon_after(2000, cfg) == 0.05
 
 
 def test_q_network_is_12_128_64_32_4_relu():
@@ -78,11 +81,11 @@ def test_q_network_is_12_128_64_32_4_relu():
 
 def test_config_validation():
     with pytest.raises(MjnavError, match="multiple of"):
-        dqn.DQNConfig(num_envs=3, frames_per_batch=4).validate()
+        training.DQNConfig(num_envs=3, frames_per_batch=4).validate()
     with pytest.raises(MjnavError, match="unknown tier"):
-        dqn.DQNConfig(eval_tiers=("moon",)).validate()
+        training.DQNConfig(eval_tiers=("moon",)).validate()
     with pytest.raises(MjnavError, match="eps"):
-        dqn.DQNConfig(eps_end=0.5, eps_init=0.1).validate()
+        training.DQNConfig(eps_end=0.5, eps_init=0.1).validate()
 
 
 # ---- bad inputs through the CLI ----------------------------------------------------
@@ -107,7 +110,7 @@ def test_resume_corrupt_checkpoint(tmp_path, capsys, content):
     ckpt = tmp_path / "run" / "checkpoint" / "last.pt"
     ckpt.parent.mkdir(parents=True)
     if content is None:  # a real torch file cut in half
-        torch.save({"format": dqn.CHECKPOINT_FORMAT, "blob": torch.zeros(10000)}, ckpt)
+        torch.save({"format": training.CHECKPOINT_FORMAT, "blob": torch.zeros(10000)}, ckpt)
         data = ckpt.read_bytes()
         ckpt.write_bytes(data[: len(data) // 2])
     else:
@@ -176,16 +179,16 @@ def test_smoke_training_through_cli(tmp_path):
     assert main(["train", "--agent", "dqn", "--tier", "low", "--episodes", "8", "--seed", "1",
                  "--out", str(run_dir), *SMOKE_FLAGS]) == 0
     assert _steps(run_dir) == list(range(1, 9))
-    frames = dqn.read_scalar_log(run_dir, "frames")[-1][1]
+    frames = training.read_scalar_log(run_dir, "frames")[-1][1]
     assert frames >= 100
     for name in ("success", "collision", "epsilon", "spl", "val_low_sr", "val_low_spl"):
         assert (run_dir / "log" / "dqn" / "scalars" / f"{name}.csv").is_file(), name
-    eps = [v for _, v in dqn.read_scalar_log(run_dir, "epsilon")]
+    eps = [v for _, v in training.read_scalar_log(run_dir, "epsilon")]
     assert eps[0] == 1.0 and eps[-1] < 1.0
     assert (run_dir / "checkpoint" / "last.pt").is_file()
     assert (run_dir / "checkpoint" / "best.pt").is_file()
     assert (run_dir / "curve.png").stat().st_size > 1000
-    ckpt = dqn.load_checkpoint(run_dir / "checkpoint" / "last.pt")
+    ckpt = training.load_checkpoint(run_dir / "checkpoint" / "last.pt")
     assert ckpt["counters"]["episodes"] == 8 and len(ckpt["buffer"]) > 0
     # The best-SPL weights load as a policy.
     policy = dqn.policy_from_weights(run_dir / "checkpoint" / "best.pt")
@@ -213,7 +216,7 @@ def test_resume_after_sigkill_loses_and_duplicates_no_episode(tmp_path):
         # the resumed run must drop and redo), or at least after a checkpoint.
         while time.time() < deadline and proc.poll() is None:
             if ckpt_path.is_file() and log_path.is_file():
-                saved = dqn.load_checkpoint(ckpt_path)["counters"]["episodes"]
+                saved = training.load_checkpoint(ckpt_path)["counters"]["episodes"]
                 logged = len(log_path.read_text().splitlines())
                 if 4 <= saved < episodes - 4 and logged > saved:
                     killed_with_extra = True
@@ -226,19 +229,19 @@ def test_resume_after_sigkill_loses_and_duplicates_no_episode(tmp_path):
             os.kill(proc.pid, signal.SIGKILL)
         proc.wait(timeout=30)
     assert killed_with_extra
-    saved = dqn.load_checkpoint(ckpt_path)["counters"]["episodes"]
-    before = dqn.read_scalar_log(run_dir, "return")
+    saved = training.load_checkpoint(ckpt_path)["counters"]["episodes"]
+    before = training.read_scalar_log(run_dir, "return")
     assert len(before) > saved
     assert main(["train", "--resume", str(run_dir), "--no-progress"]) == 0
-    after = dqn.read_scalar_log(run_dir, "return")
+    after = training.read_scalar_log(run_dir, "return")
     assert [s for s, _ in after] == list(range(1, episodes + 1))
     # Episodes up to the checkpoint are kept exactly as first logged.
     assert after[:saved] == before[:saved]
     for name in ("success", "epsilon", "frames", "length"):
         assert _steps(run_dir, name) == list(range(1, episodes + 1)), name
-    eps = dict(dqn.read_scalar_log(run_dir, "epsilon"))
+    eps = dict(training.read_scalar_log(run_dir, "epsilon"))
     assert eps[saved + 1] == pytest.approx(0.995 ** saved, rel=1e-5)
-    assert dqn.load_checkpoint(ckpt_path)["counters"]["episodes"] == episodes
+    assert training.load_checkpoint(ckpt_path)["counters"]["episodes"] == episodes
     assert Path(run_dir / "curve.png").is_file()
 
 

@@ -21,3 +21,13 @@ def test_perf_writes_ratio_json(tmp_path, capsys):
 def test_perf_bad_inputs():
     assert main(["perf", "--tier", "extreme"]) == 2
     assert main(["perf", "--tier", "low", "--steps", "0"]) == 2
+
+
+def test_train_perf_reports_its_fields():
+    from mjnav.tools.perf_train import format_report, run_train_perf
+
+    result = run_train_perf("low", frames=96, num_envs=2, env_frames=8, max_steps=20, batch_size=8)
+    assert result["train_frames"] >= 96 and result["updates"] > 0
+    assert set(result["wall_share"]) == {"env", "policy", "torchrl_collection_overhead", "learner", "other"}
+    assert set(result["env_fps"]) == {"1", "2"}
+    assert "frames/s" in format_report(result)

@@ -5,7 +5,13 @@ from __future__ import annotations
 import sys
 import time
 
+import torch
+
+from mjnav.agents.registry import SHIPPED_AGENTS, available_agents, load_agent
+from mjnav.commands.video_options import add_video_arguments, record_videos_for_bench, videos_requested
 from mjnav.errors import MjnavError
+from mjnav.eval import bench
+from mjnav.sim.tiers import TIERS
 
 TIER_CHOICES = ("low", "medium", "high", "all")
 
@@ -26,7 +32,6 @@ def add_parser(subparsers) -> None:
     p.add_argument("--plot", default=None, help="write bar charts of SR, SPL, collisions and time here")
     p.add_argument("--workers", default="1", help="processes to spread the episodes over (default: 1)")
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
-    from mjnav.tools.render import add_video_arguments
     add_video_arguments(p)
 
 
@@ -42,10 +47,6 @@ def _positive_int(text, what: str) -> int:
 
 def run(args) -> int:
     """Run the bench and print the tables."""
-    from mjnav.agents.registry import SHIPPED_AGENTS, available_agents, load_agent
-    from mjnav.eval import bench
-    from mjnav.sim.tiers import TIERS
-
     if args.tier not in TIER_CHOICES:
         raise MjnavError(f"unknown tier {args.tier!r}; valid: {', '.join(TIER_CHOICES)}")
     tiers = list(TIERS) if args.tier == "all" else [args.tier]
@@ -70,9 +71,7 @@ def run(args) -> int:
                 agents.append(name)
     if args.json is not None and not str(args.json).strip():
         raise MjnavError("--json needs a file path")
-    from mjnav.tools.render import videos_requested
     n_videos = videos_requested(args)  # validates the video options before any episode runs
-    import torch
     torch.set_num_threads(1)
 
     started = time.time()
@@ -90,20 +89,18 @@ def run(args) -> int:
     if args.plot:
         print(f"plot: {bench.plot_results(document, args.plot)}")
     if n_videos:
-        _record_videos(args, document, tiers, agents, load_agent)
+        _record_videos(args, document, tiers, agents)
     print(f"mjnav bench: {len(agents)} agent(s) x {sum(d['episodes'] for d in document['tiers'].values())} "
           f"episodes in {time.time() - started:.1f} s with {workers} worker(s)")
     return 0
 
 
-def _record_videos(args, document, tiers, agents, load_agent) -> None:
+def _record_videos(args, document, tiers, agents) -> None:
     """Re-run the first --videos episodes of every agent with a recorder attached.
 
     Episodes are deterministic for a (tier, world seed, agent), so each video is the
     episode the bench scored; the outcome and step count are checked against the record.
     """
-    from mjnav.tools.render import record_videos_for_bench
-
     scored = {(r["tier"], r["agent"], r["world_seed"]): r for r in document["records"]}
     for tier in tiers:
         for agent in agents:

@@ -5,9 +5,12 @@ from __future__ import annotations
 from mjnav.errors import MjnavError
 from mjnav.io import write_json_atomic
 from mjnav.sim.tiers import TIERS
+from mjnav.tools.perf import measure_env_speed
+from mjnav.tools.perf_train import format_report, run_train_perf
 
 
 def add_parser(sub):
+    """Register ``mjnav perf``."""
     p = sub.add_parser("perf", help="measure env speed against raw physics in one run")
     p.add_argument("--tier", default="high", help="low, medium, high or all (default high)")
     p.add_argument("--steps", type=int, default=2000, help="control steps per measurement")
@@ -18,6 +21,7 @@ def add_parser(sub):
 
 
 def run(args) -> int:
+    """Measure env speed (or, with ``--train``, DQN training speed) per tier; print and optionally save."""
     tiers = list(TIERS) if args.tier == "all" else [args.tier]
     for t in tiers:
         if t not in TIERS:
@@ -25,17 +29,11 @@ def run(args) -> int:
     if args.steps <= 0:
         raise MjnavError(f"--steps must be positive, got {args.steps}")
     if args.train:
-        try:
-            from mjnav.tools.perf_train import run_train_perf
-        except ModuleNotFoundError:
-            raise MjnavError("training perf needs the DQN trainer (mjnav.tools.perf_train), not installed") from None
-        from mjnav.tools.perf_train import format_report
         results = []
         for t in tiers:
             results.append(run_train_perf(t))
             print(format_report(results[-1]))
     else:
-        from mjnav.tools.perf import measure_env_speed
         results = []
         for t in tiers:
             r = measure_env_speed(t, steps=args.steps, seed=args.seed, beams=args.beams)

@@ -3,19 +3,24 @@
 Example: ``mjnav render --tier high --agent dqn --episode 0 --out high.mp4``.
 Held-out episode i is the i-th episode of the tier's published set (world seeds
 counting up from ``BENCHMARK_SEED_BASE``), as in ``mjnav bench``; ``--seed N`` picks
-any world seed instead. The CLI has already set
-``MUJOCO_GL=egl`` (unless the user set it) before this module imports mujoco.
+any world seed instead. The CLI has already set ``MUJOCO_GL=egl`` (unless the user
+set it) before this module imports mujoco.
 """
 
 from __future__ import annotations
 
+from mjnav.agents.registry import load_agent
+from mjnav.commands.video_options import held_out_world_seeds
+from mjnav.envs.dm import check_seed, make_env
 from mjnav.errors import MjnavError
+from mjnav.eval.episodes import load_episode_set
 from mjnav.sim.tiers import TIERS
+from mjnav.tools.scene import DEFAULT_HEIGHT, DEFAULT_WIDTH, VIEWS, check_frame_size, check_view
+from mjnav.tools.video import check_video_path, record_episode_video
 
 
-def add_parser(sub):
-    from mjnav.tools.render import DEFAULT_HEIGHT, DEFAULT_WIDTH, VIEWS
-
+def add_parser(sub) -> None:
+    """Register ``mjnav render``."""
     p = sub.add_parser("render", help="write an MP4 of one episode (headless, EGL)",
                        description="Run one held-out episode of an agent and write an MP4: a chase view "
                                    "and a top-down view with goal, LiDAR, trail, step and outcome.")
@@ -38,9 +43,7 @@ def add_parser(sub):
 
 
 def run(args) -> int:
-    from mjnav.envs.dm import check_seed
-    from mjnav.tools.render import check_frame_size, check_video_path, check_view, held_out_world_seeds
-
+    """Record the episode and print a one-line summary."""
     if args.tier not in TIERS:
         raise MjnavError(f"unknown tier {args.tier!r}; valid tiers: {', '.join(TIERS)}")
     # Cheap checks first, so a typo fails before an agent or a model loads.
@@ -50,24 +53,13 @@ def run(args) -> int:
     if args.seed is not None:
         world_seed = check_seed(args.seed, "--seed")
     else:
-        from mjnav.eval.episodes import load_episode_set
         size = len(load_episode_set(args.tier, verify=False).seeds)
         if not 0 <= args.episode < size:
             raise MjnavError(f"--episode must be in 0..{size - 1} (the held-out set of {args.tier}), "
                              f"got {args.episode}")
         world_seed = held_out_world_seeds(args.tier, args.episode + 1)[args.episode]
-    try:
-        from mjnav.agents.registry import load_agent
-    except ModuleNotFoundError as e:
-        if e.name and e.name.startswith("mjnav.agents"):
-            raise MjnavError("the agent registry (mjnav.agents.registry) is not installed") from None
-        raise
     policy = load_agent(args.agent, args.tier)
     agent_name = str(args.agent)
-
-    from mjnav.envs.dm import make_env
-    from mjnav.tools.render import record_episode_video
-
     env = make_env(args.tier, world_seeds=[world_seed])
     summary = record_episode_video(env, policy, out, view=view, width=args.width, height=args.height,
                                    fps=args.fps, agent_name=agent_name, progress=args.progress)

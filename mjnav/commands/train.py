@@ -1,7 +1,10 @@
 """``mjnav train``: train an agent (the paper's DQN or the tabular Q-learning baseline).
 
-Every field of :class:`mjnav.agents.dqn.DQNConfig` is a flag (``--eps-decay``,
+Every field of :class:`mjnav.training.dqn.DQNConfig` is a flag (``--eps-decay``,
 ``--utd-ratio``, ...), with the field's docstring as its help text.
+
+``--tier all`` means all three tiers, as everywhere in mjnav: Q-learning trains
+one table over them, cycling episode by episode; DQN trains on one tier for now.
 """
 
 from __future__ import annotations
@@ -10,16 +13,20 @@ import argparse
 import dataclasses
 import typing
 
+from mjnav.envs.dm import check_seed
 from mjnav.errors import MjnavError
+from mjnav.sim.tiers import TIERS
+from mjnav.training import qlearning
+from mjnav.training.dqn import DQNConfig, config_field_docs
+from mjnav.training.dqn import train as train_dqn
 
 AGENTS = ("dqn", "qlearning")
+TIER_CHOICES = (*TIERS, "all")
 # Flags that name the run rather than the DQN, handled here; the rest map to DQNConfig.
 _RUN_FIELDS = ("tier", "episodes", "seed")
 
 
 def _config_fields():
-    from mjnav.agents.dqn import DQNConfig, config_field_docs
-
     hints = typing.get_type_hints(DQNConfig)
     return [(f, hints[f.name]) for f in dataclasses.fields(DQNConfig)], config_field_docs()
 
@@ -31,7 +38,9 @@ def add_parser(subparsers) -> None:
         description="Train an agent. DQN flags default to the paper's Table 1; "
                     "see each flag's help for its source.")
     p.add_argument("--agent", default="dqn", help=f"agent to train: {', '.join(AGENTS)} (default dqn)")
-    p.add_argument("--tier", default="medium", help="training tier (default medium)")
+    p.add_argument("--tier", default="medium",
+                   help=f"training tier: {', '.join(TIER_CHOICES)} (all: qlearning only, one table over "
+                        "the three tiers; default medium)")
     p.add_argument("--episodes", type=int, default=None, help="training episodes (default 2000, paper Table 1)")
     p.add_argument("--seed", type=int, default=0, help="training seed (default 0)")
     p.add_argument("--out", default=None, help="run directory (default runs/<agent>-<tier>-seed<seed>)")
@@ -40,11 +49,8 @@ def add_parser(subparsers) -> None:
     p.add_argument("--time-limit", type=float, default=None, metavar="SECONDS",
                    help="stop (checkpointed, resumable) after this much wall time (dqn)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    dqn = p.add_argument_group("DQN configuration (agents/dqn.py DQNConfig)")
-    try:
-        fields, docs = _config_fields()
-    except ImportError:  # torch/torchrl missing: the command still parses
-        fields, docs = [], {}
+    dqn = p.add_argument_group("DQN configuration (mjnav.training.dqn.DQNConfig)")
+    fields, docs = _config_fields()
     for f, hint in fields:
         if f.name in _RUN_FIELDS:
             continue
@@ -61,11 +67,13 @@ def add_parser(subparsers) -> None:
     p.set_defaults(_train_fields=[f.name for f, _ in fields])
 
 
-def _dqn_config(args):
-    from mjnav.agents.dqn import DQNConfig
+def _overrides(args) -> list[str]:
+    """DQNConfig fields given on the command line."""
+    return [n for n in args._train_fields if n not in _RUN_FIELDS and getattr(args, f"cfg_{n}", None) is not None]
 
-    values = {name: getattr(args, f"cfg_{name}") for name in args._train_fields
-              if name not in _RUN_FIELDS and getattr(args, f"cfg_{name}", None) is not None}
+
+def _dqn_config(args) -> DQNConfig:
+    values = {name: getattr(args, f"cfg_{name}") for name in _overrides(args)}
     values = {k: tuple(v) if isinstance(v, list) else v for k, v in values.items()}
     values["tier"] = args.tier
     values["seed"] = args.seed
@@ -76,42 +84,34 @@ def _dqn_config(args):
 
 def run(args: argparse.Namespace) -> int:
     """Dispatch to the chosen agent's trainer."""
-    from mjnav.envs.dm import check_seed
-    from mjnav.sim.tiers import TIERS
-
     if args.agent not in AGENTS:
         raise MjnavError(f"unknown agent {args.agent!r}; trainable agents: {', '.join(AGENTS)}")
-    if args.tier not in TIERS:
-        raise MjnavError(f"unknown tier {args.tier!r}; valid tiers: {', '.join(TIERS)}")
+    if args.tier not in TIER_CHOICES:
+        raise MjnavError(f"unknown tier {args.tier!r}; valid tiers: {', '.join(TIER_CHOICES)}")
     check_seed(args.seed, "--seed")
     if args.episodes is not None and args.episodes <= 0:
         raise MjnavError(f"--episodes must be > 0, got {args.episodes}")
     progress = not args.no_progress
     if args.agent == "qlearning":
-        overrides = [n for n in args._train_fields if getattr(args, f"cfg_{n}", None) is not None]
-        if args.resume or overrides or args.time_limit is not None:
+        if args.resume or _overrides(args) or args.time_limit is not None:
             raise MjnavError("--resume, --time-limit and DQN flags apply to --agent dqn only")
-        try:
-            from mjnav.agents.qlearning import train as train_qlearning
-        except ImportError as e:
-            raise MjnavError(f"the qlearning agent is not available ({e})") from None
         out = args.out or f"runs/qlearning-{args.tier}-seed{args.seed}"
         episodes = args.episodes if args.episodes is not None else 2000
-        path = train_qlearning(args.tier, episodes, args.seed, out, progress=progress)
+        path = qlearning.train(args.tier, episodes, args.seed, out, progress=progress)
         print(f"qlearning: trained; output in {path}")
         return 0
-
-    from mjnav.agents.dqn import train as train_dqn
 
     if args.resume is not None:
         if args.out is not None:
             raise MjnavError("pass either --out (new run) or --resume DIR, not both")
-        overrides = [n for n in args._train_fields if getattr(args, f"cfg_{n}", None) is not None]
+        overrides = _overrides(args)
         if overrides:
-            raise MjnavError(f"a resumed run keeps its own configuration; drop {', '.join('--' + n.replace('_', '-') for n in overrides)}"
-                             " (only --episodes may change)")
+            raise MjnavError(f"a resumed run keeps its own configuration; drop "
+                             f"{', '.join('--' + n.replace('_', '-') for n in overrides)} (only --episodes may change)")
         train_dqn(resume=args.resume, episodes=args.episodes, progress=progress, time_limit_s=args.time_limit)
         return 0
-    cfg = _dqn_config(args)
-    train_dqn(cfg, out_dir=args.out, progress=progress, time_limit_s=args.time_limit)
+    if args.tier == "all":
+        raise MjnavError("DQN trains on one tier for now: pass --tier low, medium or high "
+                         "(multi-tier DQN training is a later issue)")
+    train_dqn(_dqn_config(args), out_dir=args.out, progress=progress, time_limit_s=args.time_limit)
     return 0

@@ -8,12 +8,18 @@ TorchRL env with one world against ``num_envs`` worlds per call (random actions)
 
 from __future__ import annotations
 
+import json
 import tempfile
 import time
 from pathlib import Path
 from typing import Any
 
+import torch
+
+from mjnav.envs.torchrl_env import make_torchrl_env
 from mjnav.errors import MjnavError
+from mjnav.sim.tiers import TIERS
+from mjnav.training.dqn import DQNConfig, train
 
 
 def env_frames_per_second(tier: str, num_envs: int, frames: int, seed: int = 0) -> dict:
@@ -22,10 +28,6 @@ def env_frames_per_second(tier: str, num_envs: int, frames: int, seed: int = 0) 
     Counts every world-step (a batched call of 8 worlds is 8 frames); includes
     TorchRL's per-call bookkeeping and the resets that fall inside the window.
     """
-    import torch
-
-    from mjnav.envs.torchrl_env import make_torchrl_env
-
     env = make_torchrl_env(tier, seed=seed, num_envs=num_envs)
     try:
         env.rollout(3, break_when_any_done=False)  # warm-up: first reset, allocations
@@ -64,11 +66,6 @@ def run_train_perf(tier: str = "medium", frames: int = 4000, num_envs: int = 8, 
     ``other`` (checkpoint, logging); ``updates_per_s``; ``env_fps`` for 1 and
     ``num_envs`` worlds and their ``batched_speedup``.
     """
-    import json
-
-    from mjnav.agents.dqn import DQNConfig, train
-    from mjnav.sim.tiers import TIERS
-
     if tier not in TIERS:
         raise MjnavError(f"unknown tier {tier!r}; valid tiers: {', '.join(TIERS)}")
     if frames <= 0 or env_frames <= 0:

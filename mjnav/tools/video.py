@@ -1,0 +1,199 @@
+"""MP4 video of an mjnav episode, streamed frame by frame through imageio-ffmpeg.
+
+:class:`EpisodeVideo` hooks into ``run_episode`` (its ``on_step``), renders each
+step with :class:`mjnav.tools.scene.EpisodeRenderer` and encodes it at once, so a
+500-step episode never sits in memory. The file is written beside its final name
+as ``.<name>.<random>.partial.mp4`` and renamed over it only when complete: an
+interrupted run leaves no half-written video under the requested name.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+import time
+from pathlib import Path
+from typing import Callable, Optional
+
+import imageio_ffmpeg
+from tqdm import tqdm
+
+from mjnav.errors import MjnavError
+from mjnav.eval.rollout import run_episode
+from mjnav.tools.scene import DEFAULT_HEIGHT, DEFAULT_WIDTH, EpisodeRenderer, check_frame_size, check_view
+
+HOLD_LAST_S = 1.0
+"""The last frame is held this long so the outcome can be read."""
+
+
+def check_video_path(out_path) -> Path:
+    """Return ``out_path`` as a Path if an MP4 can be written there, else raise MjnavError."""
+    if not isinstance(out_path, (str, os.PathLike)) or not str(out_path):
+        raise MjnavError(f"video output path must be a file name ending in .mp4, got {out_path!r}")
+    path = Path(out_path).expanduser()
+    if path.suffix.lower() != ".mp4":
+        raise MjnavError(f"video output must be an .mp4 file, got {str(path)!r}")
+    if path.is_dir():
+        raise MjnavError(f"video output {str(path)!r} is a directory; give a file name ending in .mp4")
+    parent = path.parent
+    if not parent.exists():
+        raise MjnavError(f"cannot write {str(path)!r}: directory {str(parent)!r} does not exist")
+    if not parent.is_dir():
+        raise MjnavError(f"cannot write {str(path)!r}: {str(parent)!r} is not a directory")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise MjnavError(f"cannot write {str(path)!r}: directory {str(parent)!r} is not writable")
+    return path
+
+
+class EpisodeVideo:
+    """Streams one episode to an MP4 file, frame by frame.
+
+    Pass :meth:`on_step` as ``run_episode``'s ``on_step`` hook, then call
+    :meth:`close` for the summary; on an error call :meth:`abort` (the context
+    manager form does both). The video goes to a temporary file beside
+    ``out_path`` and replaces ``out_path`` only when complete. The output path,
+    view, size and fps are checked here, before anything runs; the GL context
+    opens on the first frame.
+
+    Args:
+      out_path: the ``.mp4`` to write; its directory must exist.
+      view: ``chase``, ``top`` or ``both`` (side by side).
+      width, height: size of one view in pixels (even).
+      fps: frames per second; by default one frame per control step (1 / control_dt).
+      agent_name: shown in the caption.
+      progress: show a tqdm progress bar.
+    """
+
+    def __init__(self, out_path, view: str = "both", width: int = DEFAULT_WIDTH, height: int = DEFAULT_HEIGHT,
+                 fps: Optional[float] = None, agent_name: str = "", progress: bool = True):
+        self.path = check_video_path(out_path)
+        self.view = check_view(view)
+        self.width, self.height = check_frame_size(width, height)
+        if fps is not None:
+            if isinstance(fps, bool) or not isinstance(fps, (int, float)) or not math.isfinite(fps) or fps <= 0:
+                raise MjnavError(f"fps must be a positive number, got {fps!r}")
+        self.fps = fps
+        self.agent_name = agent_name
+        self.progress = progress
+        self.frames = 0
+        self._renderer: Optional[EpisodeRenderer] = None
+        self._writer = None
+        self._tmp: Optional[Path] = None
+        self._bar = None
+        self._last = None
+        self._started = None
+        self._outcome = None
+        self._steps = 0
+        self._summary: Optional[dict] = None
+
+    def on_step(self, env, timestep) -> None:
+        """Render and encode one frame (``run_episode``'s ``on_step`` hook)."""
+        if self._renderer is None:
+            self._open(env)
+        frame = self._renderer.frame(timestep, self.agent_name)
+        self._writer.send(frame)
+        self._last = frame
+        self.frames += 1
+        self._outcome, self._steps = env.task.outcome, env.task.step_count
+        if self._bar is not None:
+            self._bar.update(1)
+
+    def close(self) -> dict:
+        """Finish the file and return a summary: ``path``; ``frames`` rendered (one per
+        control step plus the reset) and ``video_frames`` in the file (the last frame is
+        held for :data:`HOLD_LAST_S`); ``fps``; frame ``width`` and ``height``; ``view``;
+        ``outcome`` and ``steps``; ``seconds`` of wall clock from the first frame and
+        ``render_fps``, frames rendered per wall-clock second (simulation, rendering and
+        encoding together); the GL ``backend``."""
+        if self._summary is not None:
+            return self._summary
+        if self._renderer is None or self._writer is None:
+            raise MjnavError(f"no video to finish for {str(self.path)!r}: no frames were rendered, "
+                             "or the recording was aborted")
+        try:
+            held = int(round(HOLD_LAST_S * self.fps))
+            for _ in range(held):
+                self._writer.send(self._last)
+            self._writer.close()
+            self._writer = None
+            os.replace(self._tmp, self.path)
+            self._tmp = None
+        finally:
+            self._cleanup()
+        elapsed = time.perf_counter() - self._started
+        width, height = self._frame_size
+        self._summary = {
+            "path": str(self.path), "frames": self.frames, "video_frames": self.frames + held,
+            "fps": self.fps, "width": width, "height": height, "view": self.view,
+            "outcome": self._outcome, "steps": self._steps, "seconds": elapsed,
+            "render_fps": self.frames / elapsed if elapsed > 0 else float("nan"), "backend": self._backend}
+        return self._summary
+
+    def abort(self) -> None:
+        """Drop the partial file and free the renderer."""
+        self._cleanup()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, exc_type, exc, tb):
+        if exc_type is not None:
+            self.abort()
+
+    def _open(self, env) -> None:
+        spec = env.task.spec
+        if self.fps is None:
+            self.fps = 1.0 / spec.control_dt
+        self._started = time.perf_counter()
+        self._renderer = EpisodeRenderer(env, self.view, self.width, self.height)
+        self._backend = self._renderer.backend
+        self._frame_size = self._renderer.frame_size
+        try:
+            fd, tmp = tempfile.mkstemp(prefix=f".{self.path.stem}.", suffix=".partial.mp4", dir=self.path.parent)
+            os.close(fd)
+        except OSError as e:
+            self._cleanup()
+            raise MjnavError(f"cannot write in {str(self.path.parent)!r}: {e.strerror or e}") from e
+        self._tmp = Path(tmp)
+        # macro_block_size=2: frame sizes are even, so ffmpeg keeps them as they are (16 would resize).
+        self._writer = imageio_ffmpeg.write_frames(
+            str(self._tmp), self._frame_size, fps=float(self.fps), codec="libx264", quality=7,
+            macro_block_size=2, ffmpeg_log_level="error", output_params=["-preset", "veryfast"])
+        self._writer.send(None)  # starts the ffmpeg process
+        if self.progress:
+            self._bar = tqdm(total=spec.max_steps + 1, unit="frame", desc=self.path.name, leave=False)
+
+    def _cleanup(self) -> None:
+        if self._bar is not None:
+            self._bar.close()
+            self._bar = None
+        if self._writer is not None:
+            try:
+                self._writer.close()
+            except Exception:  # ffmpeg may already be gone; the partial file is dropped anyway
+                pass
+            self._writer = None
+        if self._tmp is not None:
+            self._tmp.unlink(missing_ok=True)
+            self._tmp = None
+        if self._renderer is not None:
+            self._renderer.close()
+
+
+def record_episode_video(env, policy: Callable, out_path, view: str = "both", width: int = DEFAULT_WIDTH,
+                         height: int = DEFAULT_HEIGHT, fps: Optional[float] = None, agent_name: str = "policy",
+                         progress: bool = True) -> dict:
+    """Run one episode of ``policy`` in ``env`` (through ``run_episode``) and write it as an MP4.
+
+    ``width`` and ``height`` are the size of one view; ``view="both"`` gives frames
+    ``2 * width`` wide. Returns :meth:`EpisodeVideo.close`'s summary plus ``record``,
+    the episode's ``EpisodeRecord`` as a dict. Raises MjnavError for a bad output
+    path, view or size, or when no offscreen GL backend is available.
+    """
+    video = EpisodeVideo(out_path, view, width, height, fps, agent_name, progress)
+    with video:
+        record = run_episode(env, policy, agent_name, on_step=video.on_step)
+    summary = video.close()
+    summary["record"] = record.to_dict()
+    return summary

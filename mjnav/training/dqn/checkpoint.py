@@ -1,0 +1,160 @@
+"""Trainer checkpoints: everything a DQN run needs to resume, written atomically.
+
+``checkpoint/last.pt`` (``CHECKPOINT_FORMAT``) holds the config, the counters,
+the loss module (online and target networks), the optimiser, the target
+updater's counter, the replay buffer, torch's RNG state, every training world's
+random state and the history of returns and validations. ``checkpoint/best.pt``
+holds the policy weights with the best mean validation SPL, in the shipped-weights
+format of :mod:`mjnav.agents.dqn`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import io
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from mjnav.agents.dqn import WEIGHTS_FORMAT, q_network_of
+from mjnav.errors import MjnavError
+from mjnav.io import write_bytes_atomic
+from mjnav.training.dqn.config import DQNConfig
+from mjnav.training.dqn.factories import DQNParts
+
+CHECKPOINT_FORMAT = "mjnav-dqn-checkpoint-v1"
+"""``format`` of a trainer checkpoint (``checkpoint/last.pt``)."""
+
+
+def _new_history() -> dict:
+    return {"returns": [], "successes": [], "validation": []}
+
+
+@dataclass
+class Progress:
+    """Counters and history of a run, carried across resumes by the checkpoint."""
+
+    episodes: int = 0
+    frames: int = 0
+    updates: int = 0
+    update_credit: float = 0.0
+    """Fractional updates owed (``utd_ratio`` times frames, less the updates done)."""
+    best_spl: float = -math.inf
+    """Best mean validation SPL so far (the one ``best.pt`` holds)."""
+    wall_s: float = 0.0
+    """Training wall time over all calls (resumes included), up to the last checkpoint."""
+    history: dict = field(default_factory=_new_history)
+    """``returns`` and ``successes`` per episode; ``validation``: {episode, tiers: {tier: (SR, SPL)}}."""
+
+
+def save_atomic(obj: Any, path: "str | Path") -> Path:
+    """``torch.save`` ``obj`` to ``path`` so that a crash leaves the old file or the new one."""
+    buffer = io.BytesIO()
+    torch.save(obj, buffer)
+    return write_bytes_atomic(path, buffer.getvalue())
+
+
+def load_checkpoint(path: "str | Path", expected_format: str = CHECKPOINT_FORMAT) -> dict:
+    """Read a checkpoint or weights file, turning every failure into an MjnavError."""
+    path = Path(path)
+    if path.is_dir():
+        raise MjnavError(f"{path} is a directory, not a checkpoint file")
+    if not path.is_file():
+        raise MjnavError(f"no checkpoint at {path}")
+    try:
+        # weights_only: a checkpoint is tensors and plain containers, never code.
+        data = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as e:  # truncated zip, bad pickle, not a torch file at all
+        detail = (str(e).strip().splitlines() or [""])[0][:120]
+        raise MjnavError(f"checkpoint {path} is truncated or corrupt ({type(e).__name__}: {detail})") from None
+    if not isinstance(data, dict) or data.get("format") != expected_format:
+        found = data.get("format") if isinstance(data, dict) else type(data).__name__
+        raise MjnavError(f"{path} is not a {expected_format} file (found {found!r})")
+    return data
+
+
+# numpy's legacy RandomState state is a tuple holding a uint32 array; a checkpoint
+# loaded with weights_only takes plain lists only.
+def _random_state_to_list(state) -> list:
+    name, keys, pos, has_gauss, cached = state
+    return [name, keys.tolist(), int(pos), int(has_gauss), float(cached)]
+
+
+def _random_state_from_list(state) -> tuple:
+    name, keys, pos, has_gauss, cached = state
+    return (name, np.asarray(keys, dtype=np.uint32), pos, has_gauss, cached)
+
+
+def trainer_state(cfg: DQNConfig, parts: DQNParts, progress: Progress) -> dict:
+    """The checkpoint payload of a run (``CHECKPOINT_FORMAT``)."""
+    return {
+        "format": CHECKPOINT_FORMAT,
+        "config": cfg.to_dict(),
+        "counters": {"episodes": progress.episodes, "frames": progress.frames, "updates": progress.updates,
+                     "update_credit": progress.update_credit, "best_spl": progress.best_spl,
+                     "wall_s": progress.wall_s},
+        "loss": parts.loss.state_dict(),
+        "optimizer": parts.optimizer.state_dict(),
+        "target_updater_counter": int(parts.target_updater.counter),
+        "buffer": parts.buffer.state_dict(),
+        "torch_rng": torch.get_rng_state(),
+        "world_rng": [_random_state_to_list(w.random_state.get_state()) for w in parts.env.worlds],
+        "history": progress.history,
+    }
+
+
+def restore_trainer_state(data: dict, parts: DQNParts) -> Progress:
+    """Load a checkpoint payload into ``parts``; returns its counters and history.
+
+    Raises MjnavError when the payload does not fit these parts (another network
+    size, a missing key).
+    """
+    try:
+        parts.loss.load_state_dict(data["loss"])
+        parts.optimizer.load_state_dict(data["optimizer"])
+        parts.buffer.load_state_dict(data["buffer"])
+        counters = data["counters"]
+        progress = Progress(episodes=int(counters["episodes"]), frames=int(counters["frames"]),
+                            updates=int(counters["updates"]), update_credit=float(counters["update_credit"]),
+                            best_spl=float(counters["best_spl"]), wall_s=float(counters.get("wall_s", 0.0)))
+        if data.get("target_updater_counter") is not None:
+            parts.target_updater.counter = int(data["target_updater_counter"])
+        torch.set_rng_state(data["torch_rng"])
+        for world, state in zip(parts.env.worlds, data["world_rng"]):
+            world.random_state.set_state(_random_state_from_list(state))
+        progress.history = data["history"]
+    except (KeyError, RuntimeError, ValueError, TypeError) as e:
+        raise MjnavError(f"checkpoint does not match this DQN ({type(e).__name__}: {e})") from None
+    return progress
+
+
+def policy_weights(cfg: DQNConfig, parts: DQNParts, progress: Progress) -> dict:
+    """The policy alone, in the shipped-weights format (what ``best.pt`` holds)."""
+    return {"format": WEIGHTS_FORMAT, "hidden": list(cfg.hidden),
+            "q_network": q_network_of(parts.actor).state_dict(),
+            "episodes": progress.episodes, "frames": progress.frames, "tier": cfg.tier}
+
+
+def open_run(cfg: "DQNConfig | None", out_dir, resume, episodes: "int | None") -> tuple[Path, DQNConfig, "dict | None"]:
+    """(run directory, validated config, checkpoint payload or None) of a new or resumed run.
+
+    A resumed run keeps its own config (``episodes`` may extend it); a new run is
+    refused in a directory that already holds one.
+    """
+    if resume is not None:
+        run_dir = Path(resume)
+        ckpt = load_checkpoint(run_dir / "checkpoint" / "last.pt")
+        cfg = DQNConfig.from_dict(ckpt["config"])
+        if episodes is not None:
+            cfg = dataclasses.replace(cfg, episodes=int(episodes))
+        return run_dir, cfg.validate(), ckpt
+    cfg = (cfg or DQNConfig()).validate()
+    run_dir = Path(out_dir) if out_dir is not None else Path("runs") / f"dqn-{cfg.tier}-seed{cfg.seed}"
+    if (run_dir / "checkpoint" / "last.pt").exists():
+        raise MjnavError(f"{run_dir} already holds a run; pass --resume {run_dir} to continue it "
+                         "or choose another --out")
+    return run_dir, cfg, None

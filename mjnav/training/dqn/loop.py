@@ -1,0 +1,162 @@
+"""The DQN training loop: collect, store, learn, log, validate, checkpoint.
+
+A run directory holds::
+
+    config.json              the DQNConfig of the run
+    log/dqn/scalars/*.csv    one row per episode (step = episode number) and per validation
+    checkpoint/last.pt       everything needed to resume (atomic writes)
+    checkpoint/best.pt       policy weights with the best mean validation SPL
+    curve.png                episode returns, moving average, validation SR/SPL per tier
+    summary.json             counters and wall-time shares of the last call
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from mjnav.io import write_bytes_atomic
+from mjnav.sim.tiers import get_tier
+from mjnav.training.dqn.bookkeeping import EpisodeCounter
+from mjnav.training.dqn.checkpoint import (Progress, open_run, policy_weights, restore_trainer_state, save_atomic,
+                                           trainer_state)
+from mjnav.training.dqn.config import DQNConfig, epsilon_after
+from mjnav.training.dqn.curves import plot_curve
+from mjnav.training.dqn.factories import BUFFER_KEYS, DQNParts, make_collector, make_parts
+from mjnav.training.dqn.logs import make_logger, truncate_scalar_logs
+from mjnav.training.dqn.validation import Validator
+
+
+def train(cfg: DQNConfig | None = None, out_dir: "str | Path | None" = None, resume: "str | Path | None" = None,
+          progress: bool = True, episodes: int | None = None, stop_after_frames: int | None = None,
+          time_limit_s: float | None = None) -> Path:
+    """Train the DQN; returns the run directory.
+
+    Args:
+      cfg: the configuration (ignored when resuming: the run's own config is used).
+      out_dir: a new run directory (created; refused if it already holds a run).
+      resume: an existing run directory to continue from its last checkpoint.
+      progress: show a tqdm bar.
+      episodes: when resuming, a new total episode count (to extend a run).
+      stop_after_frames: stop early after this many frames in this call
+        (perf measurements); the run is checkpointed at exit.
+      time_limit_s: stop after this much wall time in this call, checkpointed, so
+        that ``resume`` can continue it.
+    """
+    run_dir, cfg, ckpt = open_run(cfg, out_dir, resume, episodes)
+    torch.set_num_threads(1)  # the machine is small and shared; one thread is fastest here
+    (run_dir / "checkpoint").mkdir(parents=True, exist_ok=True)
+    _write_json(run_dir / "config.json", cfg.to_dict())
+    parts = make_parts(cfg)
+    state = Progress()
+    if ckpt is not None:
+        state = restore_trainer_state(ckpt, parts)
+        truncate_scalar_logs(run_dir / "log", state.episodes)
+        del ckpt  # the replay buffer's copy is large
+    logger = make_logger(cfg.logger, run_dir / "log")
+    validator = Validator(cfg.eval_tiers, cfg.eval_episodes) if cfg.eval_episodes > 0 else None
+    collector = make_collector(cfg, parts.env, parts.policy)
+    timing = {"collect": 0.0, "learner": 0.0, "validation": 0.0, "other": 0.0}
+    counter = EpisodeCounter(cfg, get_tier(cfg.tier))
+    start_frames, wall_base = state.frames, state.wall_s
+    sim_start = parts.env.sim_seconds  # the collector's constructor already reset the worlds
+    wall_start = time.perf_counter()
+    bar = tqdm(total=cfg.episodes, initial=min(state.episodes, cfg.episodes), disable=not progress,
+               unit="ep", dynamic_ncols=True, desc=f"dqn {cfg.tier}")
+    postfix = {}
+    try:
+        done_training = state.episodes >= cfg.episodes
+        iterator = iter(collector)
+        while not done_training:
+            parts.exploration.eps.fill_(epsilon_after(state.episodes, cfg))
+            t0 = time.perf_counter()
+            batch = next(iterator).reshape(cfg.num_envs, -1)  # (world, time)
+            timing["collect"] += time.perf_counter() - t0
+            frames = batch.numel()
+            state.frames += frames
+            parts.buffer.extend(batch.select(*BUFFER_KEYS).reshape(-1))
+            eval_due, ckpt_due = counter.count(batch["next"], state, float(parts.exploration.eps), logger, bar)
+            t0 = time.perf_counter()
+            if len(parts.buffer) >= max(cfg.learning_starts, cfg.batch_size):
+                state.update_credit += cfg.utd_ratio * frames
+                n_updates = int(state.update_credit)
+                state.update_credit -= n_updates
+                postfix["loss"] = f"{_learn(parts, state, n_updates):.3g}"
+            timing["learner"] += time.perf_counter() - t0
+            if state.history["returns"]:
+                postfix["eps"] = f"{float(parts.exploration.eps):.3f}"
+                postfix["R100"] = f"{np.mean(state.history['returns'][-100:]):.1f}"
+                postfix["SR100"] = f"{np.mean(state.history['successes'][-100:]):.2f}"
+            done_training = state.episodes >= cfg.episodes
+            if eval_due and validator is not None:
+                t0 = time.perf_counter()
+                _validate(validator, cfg, parts, state, logger, run_dir, postfix)
+                timing["validation"] += time.perf_counter() - t0
+            stop = ((stop_after_frames is not None and state.frames - start_frames >= stop_after_frames)
+                    or (time_limit_s is not None and time.perf_counter() - wall_start >= time_limit_s))
+            if ckpt_due or done_training or stop:
+                t0 = time.perf_counter()
+                state.wall_s = wall_base + (t0 - wall_start)
+                save_atomic(trainer_state(cfg, parts, state), run_dir / "checkpoint" / "last.pt")
+                plot_curve(state.history, run_dir / "curve.png", title=f"DQN on {cfg.tier} (seed {cfg.seed})")
+                timing["other"] += time.perf_counter() - t0
+            bar.set_postfix(postfix, refresh=False)
+            if stop:
+                break
+    finally:
+        bar.close()
+        collector.shutdown()
+    wall = time.perf_counter() - wall_start
+    returns = state.history["returns"]
+    _write_json(run_dir / "summary.json", {
+        "episodes": state.episodes, "frames": state.frames, "updates": state.updates,
+        "frames_this_call": state.frames - start_frames, "wall_s_this_call": wall,
+        "wall_s_total": wall_base + wall,
+        "timing_s": timing, "env_sim_s": parts.env.sim_seconds - sim_start,
+        "policy_s": type(parts.policy).seconds,
+        "best_mean_val_spl": state.best_spl if math.isfinite(state.best_spl) else None,
+        "final_return_mean100": float(np.mean(returns[-100:])) if returns else None,
+    })
+    if progress:
+        print(f"dqn: {state.episodes} episodes, {state.frames} frames, {wall:.0f} s this call; run in {run_dir}")
+    return run_dir
+
+
+def _write_json(path: Path, obj: dict) -> None:
+    # Keys in insertion order (write_json_atomic sorts them), as the run files always had.
+    write_bytes_atomic(path, (json.dumps(obj, indent=2) + "\n").encode())
+
+
+def _learn(parts: DQNParts, state: Progress, n_updates: int) -> float:
+    """``n_updates`` gradient steps on replay mini-batches; returns the last loss."""
+    last = 0.0
+    for _ in range(n_updates):
+        loss = parts.loss(parts.buffer.sample())["loss"]
+        parts.optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        parts.optimizer.step()
+        parts.target_updater.step()
+        state.updates += 1
+        last = float(loss.detach())
+    return last
+
+
+def _validate(validator, cfg, parts, state, logger, run_dir: Path, postfix: dict) -> None:
+    """Validate, log SR/SPL per tier, and keep the weights of the best mean SPL in ``best.pt``."""
+    results = validator.run(parts.actor)
+    state.history["validation"].append({"episode": state.episodes, "tiers": results})
+    for tier, (sr, tier_spl) in results.items():
+        logger.log_scalar(f"val_{tier}_sr", sr, step=state.episodes)
+        logger.log_scalar(f"val_{tier}_spl", tier_spl, step=state.episodes)
+        postfix[f"{tier[0]}SPL"] = f"{tier_spl:.2f}"
+    mean_spl = float(np.mean([tier_spl for _, tier_spl in results.values()])) if results else 0.0
+    if results and mean_spl > state.best_spl:
+        state.best_spl = mean_spl
+        save_atomic({**policy_weights(cfg, parts, state), "validation": results},
+                    run_dir / "checkpoint" / "best.pt")
