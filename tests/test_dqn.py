@@ -25,7 +25,7 @@ from mjnav.training import dqn as training
 # A run small enough for CI: short episodes, tiny validation, frequent checkpoints.
 SMOKE_FLAGS = ["--max-steps", "30", "--num-envs", "2", "--frames-per-batch", "4", "--learning-starts", "64",
                "--eval-every", "4", "--eval-episodes", "1", "--eval-tiers", "low", "--checkpoint-every", "2",
-               "--no-progress"]
+               "--compile", "false", "--no-progress"]
 
 
 def _steps(run_dir, name="return"):
@@ -198,13 +198,15 @@ def test_smoke_training_through_cli(tmp_path):
 
 
 @pytest.mark.slow
-def test_resume_after_sigkill_loses_and_duplicates_no_episode(tmp_path):
+@pytest.mark.parametrize("collector", ["sync", "async"])
+def test_resume_after_sigkill_loses_and_duplicates_no_episode(tmp_path, collector):
     run_dir = tmp_path / "run"
     episodes = 16
     # Checkpoints every 4 episodes leave a window of 3 logged-but-not-checkpointed
     # episodes to kill in (argparse keeps the last --checkpoint-every).
     cmd = [sys.executable, "-m", "mjnav.cli", "train", "--agent", "dqn", "--tier", "low", "--episodes",
-           str(episodes), "--seed", "4", "--out", str(run_dir), *SMOKE_FLAGS, "--checkpoint-every", "4"]
+           str(episodes), "--seed", "4", "--out", str(run_dir), *SMOKE_FLAGS, "--checkpoint-every", "4",
+           "--collector", collector]
     proc = subprocess.Popen(cmd, env={**os.environ, "MUJOCO_GL": "egl"},
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     ckpt_path = run_dir / "checkpoint" / "last.pt"

@@ -26,8 +26,14 @@ def test_perf_bad_inputs():
 def test_train_perf_reports_its_fields():
     from mjnav.tools.perf_train import format_report, run_train_perf
 
-    result = run_train_perf("low", frames=96, num_envs=2, env_frames=8, max_steps=20, batch_size=8)
-    assert result["train_frames"] >= 96 and result["updates"] > 0
-    assert set(result["wall_share"]) == {"env", "policy", "torchrl_collection_overhead", "learner", "other"}
-    assert set(result["env_fps"]) == {"1", "2"}
+    result = run_train_perf("low", frames=48, num_envs=2, collect_frames=8, max_steps=20, batch_size=8,
+                            learning_starts=8, compile=False)
+    learner = result["learner"]
+    assert learner["learner_ms_per_update"] > 0 and learner["reference_ms_per_update"] > 0
+    assert learner["ratio"] == learner["learner_ms_per_update"] / learner["reference_ms_per_update"]
+    assert set(result["collection_fps"]) == {"sync", "async"}
+    assert all(set(v) == {"1", "2"} for v in result["collection_fps"].values())
+    for mode in ("sync", "async"):
+        assert result["training"][mode]["frames"] >= 48 and result["training"][mode]["updates"] > 0
+    assert result["resets"]["reset_ms"] > 0 and result["resets"]["world_generation_ms"] > 0
     assert "frames/s" in format_report(result)

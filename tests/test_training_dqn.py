@@ -28,7 +28,7 @@ from mjnav.training.dqn.validation import Validator
 
 # Episodes of 10 steps on 2 worlds, learning from the first mini-batch: a run of seconds.
 TINY = dict(tier="low", max_steps=10, num_envs=2, frames_per_batch=4, batch_size=4, learning_starts=0,
-            checkpoint_every=1, eval_episodes=0)
+            checkpoint_every=1, eval_episodes=0, collector="sync", compile=False)
 
 
 def _names(folder):

@@ -11,14 +11,16 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import sys
 import typing
 
 from mjnav.envs.dm import check_seed
 from mjnav.errors import MjnavError
 from mjnav.sim.tiers import TIERS
 from mjnav.training import qlearning
-from mjnav.training.dqn import DQNConfig, config_field_docs
+from mjnav.training.dqn import DQNConfig, config_field_docs, load_checkpoint
 from mjnav.training.dqn import train as train_dqn
+from mjnav.training.dqn.publish import publish_weights
 
 AGENTS = ("dqn", "qlearning")
 TIER_CHOICES = (*TIERS, "all")
@@ -29,6 +31,16 @@ _RUN_FIELDS = ("tier", "episodes", "seed")
 def _config_fields():
     hints = typing.get_type_hints(DQNConfig)
     return [(f, hints[f.name]) for f in dataclasses.fields(DQNConfig)], config_field_docs()
+
+
+def _parse_bool(text: str) -> bool:
+    """``true``/``false`` (also 1/0, yes/no, on/off) for boolean config flags."""
+    value = str(text).strip().lower()
+    if value in ("true", "1", "yes", "on"):
+        return True
+    if value in ("false", "0", "no", "off"):
+        return False
+    raise argparse.ArgumentTypeError(f"expected true or false, got {text!r}")
 
 
 def add_parser(subparsers) -> None:
@@ -49,6 +61,9 @@ def add_parser(subparsers) -> None:
     p.add_argument("--time-limit", type=float, default=None, metavar="SECONDS",
                    help="stop (checkpointed, resumable) after this much wall time (dqn)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--publish", action="store_true",
+                   help="once the run has all its episodes, ship its best.pt as the reference DQN weights "
+                        "(agents/weights/dqn_<tier>.pt) with command, seed, wall time and machine in dqn.json")
     dqn = p.add_argument_group("DQN configuration (mjnav.training.dqn.DQNConfig)")
     fields, docs = _config_fields()
     for f, hint in fields:
@@ -62,7 +77,8 @@ def add_parser(subparsers) -> None:
                              metavar=f.name.upper(),
                              help=f"{docs.get(f.name, '')} (default {' '.join(map(str, f.default))})")
         else:
-            dqn.add_argument(flag, dest=f"cfg_{f.name}", type=hint, default=None, metavar=f.name.upper(),
+            dqn.add_argument(flag, dest=f"cfg_{f.name}", type=_parse_bool if hint is bool else hint, default=None,
+                             metavar="true|false" if hint is bool else f.name.upper(),
                              help=f"{docs.get(f.name, '')} (default {f.default})")
     p.set_defaults(_train_fields=[f.name for f, _ in fields])
 
@@ -93,8 +109,8 @@ def run(args: argparse.Namespace) -> int:
         raise MjnavError(f"--episodes must be > 0, got {args.episodes}")
     progress = not args.no_progress
     if args.agent == "qlearning":
-        if args.resume or _overrides(args) or args.time_limit is not None:
-            raise MjnavError("--resume, --time-limit and DQN flags apply to --agent dqn only")
+        if args.resume or _overrides(args) or args.time_limit is not None or args.publish:
+            raise MjnavError("--resume, --time-limit, --publish and DQN flags apply to --agent dqn only")
         out = args.out or f"runs/qlearning-{args.tier}-seed{args.seed}"
         episodes = args.episodes if args.episodes is not None else 2000
         path = qlearning.train(args.tier, episodes, args.seed, out, progress=progress)
@@ -108,10 +124,26 @@ def run(args: argparse.Namespace) -> int:
         if overrides:
             raise MjnavError(f"a resumed run keeps its own configuration; drop "
                              f"{', '.join('--' + n.replace('_', '-') for n in overrides)} (only --episodes may change)")
-        train_dqn(resume=args.resume, episodes=args.episodes, progress=progress, time_limit_s=args.time_limit)
-        return 0
+        run_dir = train_dqn(resume=args.resume, episodes=args.episodes, progress=progress,
+                            time_limit_s=args.time_limit)
+        return _maybe_publish(args, run_dir)
     if args.tier == "all":
         raise MjnavError("DQN trains on one tier for now: pass --tier low, medium or high "
                          "(multi-tier DQN training is a later issue)")
-    train_dqn(_dqn_config(args), out_dir=args.out, progress=progress, time_limit_s=args.time_limit)
+    run_dir = train_dqn(_dqn_config(args), out_dir=args.out, progress=progress, time_limit_s=args.time_limit)
+    return _maybe_publish(args, run_dir)
+
+
+def _maybe_publish(args, run_dir) -> int:
+    """With ``--publish``, ship the finished run's policy; a run stopped early is not shipped."""
+    if not args.publish:
+        return 0
+    counters = load_checkpoint(run_dir / "checkpoint" / "last.pt")
+    episodes, target = counters["counters"]["episodes"], counters["config"]["episodes"]
+    if episodes < target:
+        print(f"not published: the run has {episodes} of {target} episodes; resume it with --publish",
+              file=sys.stderr)
+        return 0
+    path = publish_weights(run_dir, command=" ".join(["mjnav", *sys.argv[1:]]))
+    print(f"published {run_dir} as the reference DQN weights: {path}")
     return 0

@@ -102,7 +102,10 @@ def trainer_state(cfg: DQNConfig, parts: DQNParts, progress: Progress) -> dict:
         "target_updater_counter": int(parts.target_updater.counter),
         "buffer": parts.buffer.state_dict(),
         "torch_rng": torch.get_rng_state(),
-        "world_rng": [_random_state_to_list(w.random_state.get_state()) for w in parts.env.worlds],
+        # An asynchronous collector's worlds live in its worker; a resume starts them
+        # on a fresh stream (``factories.collector_world_seed``).
+        "world_rng": [] if parts.env is None else [_random_state_to_list(w.random_state.get_state())
+                                                   for w in parts.env.worlds],
         "history": progress.history,
     }
 
@@ -124,8 +127,9 @@ def restore_trainer_state(data: dict, parts: DQNParts) -> Progress:
         if data.get("target_updater_counter") is not None:
             parts.target_updater.counter = int(data["target_updater_counter"])
         torch.set_rng_state(data["torch_rng"])
-        for world, state in zip(parts.env.worlds, data["world_rng"]):
-            world.random_state.set_state(_random_state_from_list(state))
+        if parts.env is not None:
+            for world, state in zip(parts.env.worlds, data["world_rng"]):
+                world.random_state.set_state(_random_state_from_list(state))
         progress.history = data["history"]
     except (KeyError, RuntimeError, ValueError, TypeError) as e:
         raise MjnavError(f"checkpoint does not match this DQN ({type(e).__name__}: {e})") from None

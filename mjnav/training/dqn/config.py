@@ -12,6 +12,10 @@ from mjnav.errors import MjnavError
 from mjnav.sim.tiers import TIERS
 
 
+COLLECTORS = ("async", "sync")
+"""Collection modes: see ``DQNConfig.collector``."""
+
+
 @dataclass
 class DQNConfig:
     """Hyperparameters of the DQN run. Numbers from the paper cite its Table 1."""
@@ -60,6 +64,11 @@ class DQNConfig:
     """Tiers evaluated during training (not in Table 1)."""
     logger: str = "csv"
     """TorchRL logger: csv or tensorboard (not in Table 1)."""
+    collector: str = "async"
+    """async: a TorchRL AsyncCollector steps the worlds in its own process while the learner trains;
+    sync: collect, then learn, in one process, bit-reproducible for a seed (not in Table 1; speed only)."""
+    compile: bool = True
+    """torch.compile the DQN loss (same maths, about 30 s of compiling on the first update; not in Table 1)."""
 
     def validate(self) -> "DQNConfig":
         """Raise MjnavError on values training cannot use; returns ``self``."""
@@ -83,6 +92,10 @@ class DQNConfig:
         for tier in (self.tier, *self.eval_tiers):
             if tier not in TIERS:
                 raise MjnavError(f"unknown tier {tier!r}; valid tiers: {', '.join(TIERS)}")
+        if self.collector not in COLLECTORS:
+            raise MjnavError(f"collector must be one of {', '.join(COLLECTORS)}, got {self.collector!r}")
+        if not isinstance(self.compile, bool):
+            raise MjnavError(f"compile must be true or false, got {self.compile!r}")
         if self.logger not in ("csv", "tensorboard"):
             raise MjnavError(f"logger must be csv or tensorboard, got {self.logger!r}")
         return self

@@ -61,15 +61,16 @@ def train(cfg: DQNConfig | None = None, out_dir: "str | Path | None" = None, res
         del ckpt  # the replay buffer's copy is large
     logger = make_logger(cfg.logger, run_dir / "log")
     validator = Validator(cfg.eval_tiers, cfg.eval_episodes) if cfg.eval_episodes > 0 else None
-    collector = make_collector(cfg, parts.env, parts.policy)
-    timing = {"collect": 0.0, "learner": 0.0, "validation": 0.0, "other": 0.0}
+    collector = make_collector(cfg, parts, frames=state.frames)
+    timing = {"collect": 0.0, "learner": 0.0, "weight_push": 0.0, "validation": 0.0, "other": 0.0}
     counter = EpisodeCounter(cfg, get_tier(cfg.tier))
     start_frames, wall_base = state.frames, state.wall_s
-    sim_start = parts.env.sim_seconds  # the collector's constructor already reset the worlds
+    sim_start = parts.env.sim_seconds if parts.env is not None else None  # the collector's constructor reset the worlds
     wall_start = time.perf_counter()
     bar = tqdm(total=cfg.episodes, initial=min(state.episodes, cfg.episodes), disable=not progress,
                unit="ep", dynamic_ncols=True, desc=f"dqn {cfg.tier}")
     postfix = {}
+    warm = None  # (time, frames) once the learner has run: the steady state starts there
     try:
         done_training = state.episodes >= cfg.episodes
         iterator = iter(collector)
@@ -88,7 +89,15 @@ def train(cfg: DQNConfig | None = None, out_dir: "str | Path | None" = None, res
                 n_updates = int(state.update_credit)
                 state.update_credit -= n_updates
                 postfix["loss"] = f"{_learn(parts, state, n_updates):.3g}"
+                if warm is None:  # the first updates (and the compile) are done
+                    warm = (time.perf_counter(), state.frames)
             timing["learner"] += time.perf_counter() - t0
+            if cfg.collector == "async":
+                # The worker's next batches act with these weights and this epsilon.
+                t0 = time.perf_counter()
+                parts.exploration.eps.fill_(epsilon_after(state.episodes, cfg))
+                collector.update_policy_weights_()
+                timing["weight_push"] += time.perf_counter() - t0
             if state.history["returns"]:
                 postfix["eps"] = f"{float(parts.exploration.eps):.3f}"
                 postfix["R100"] = f"{np.mean(state.history['returns'][-100:]):.1f}"
@@ -112,14 +121,18 @@ def train(cfg: DQNConfig | None = None, out_dir: "str | Path | None" = None, res
     finally:
         bar.close()
         collector.shutdown()
-    wall = time.perf_counter() - wall_start
+    end = time.perf_counter()
+    wall = end - wall_start
     returns = state.history["returns"]
     _write_json(run_dir / "summary.json", {
         "episodes": state.episodes, "frames": state.frames, "updates": state.updates,
         "frames_this_call": state.frames - start_frames, "wall_s_this_call": wall,
+        "steady_frames_per_s": (state.frames - warm[1]) / (end - warm[0]) if warm and end > warm[0] else None,
         "wall_s_total": wall_base + wall,
-        "timing_s": timing, "env_sim_s": parts.env.sim_seconds - sim_start,
-        "policy_s": type(parts.policy).seconds,
+        "collector": cfg.collector, "timing_s": timing,
+        # Only a synchronous run steps its worlds (and its policy) in this process.
+        "env_sim_s": parts.env.sim_seconds - sim_start if parts.env is not None else None,
+        "policy_s": type(parts.policy).seconds if parts.env is not None else None,
         "best_mean_val_spl": state.best_spl if math.isfinite(state.best_spl) else None,
         "final_return_mean100": float(np.mean(returns[-100:])) if returns else None,
     })
@@ -135,16 +148,11 @@ def _write_json(path: Path, obj: dict) -> None:
 
 def _learn(parts: DQNParts, state: Progress, n_updates: int) -> float:
     """``n_updates`` gradient steps on replay mini-batches; returns the last loss."""
-    last = 0.0
+    last = None
     for _ in range(n_updates):
-        loss = parts.loss(parts.buffer.sample())["loss"]
-        parts.optimizer.zero_grad(set_to_none=True)
-        loss.backward()
-        parts.optimizer.step()
-        parts.target_updater.step()
-        state.updates += 1
-        last = float(loss.detach())
-    return last
+        last = parts.learner.update()
+    state.updates += n_updates
+    return float(last) if last is not None else math.nan
 
 
 def _validate(validator, cfg, parts, state, logger, run_dir: Path, postfix: dict) -> None:

@@ -1,0 +1,63 @@
+"""Ship a run's policy as the reference DQN weights, with its provenance.
+
+``publish_weights`` copies a run's ``best.pt`` (the policy with the best mean
+validation SPL) to ``agents/weights/dqn_<tier>.pt`` and writes
+``agents/weights/dqn.json``: the command, seed, configuration, wall time, machine,
+counters, validation scores and which tiers the policy serves.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from mjnav.agents.dqn import WEIGHTS_DIR, WEIGHTS_FORMAT
+from mjnav.io import write_bytes_atomic
+from mjnav.sim.tiers import TIERS
+from mjnav.training.dqn.checkpoint import load_checkpoint, save_atomic
+from mjnav.training.dqn.config import DQNConfig
+
+
+def machine_description() -> str:
+    """One line describing this machine, for the provenance record."""
+    return (f"{platform.machine()}, {os.cpu_count()} cores, {platform.system()} {platform.release()}, "
+            f"Python {platform.python_version()}, torch {torch.__version__}")
+
+
+def publish_weights(run_dir: "str | Path", command: str, note: str = "", dest_dir: "str | Path" = WEIGHTS_DIR) -> Path:
+    """Write ``dest_dir/dqn_<tier>.pt`` from the run's ``best.pt`` and ``dest_dir/dqn.json``
+    with its provenance; one policy, trained on the run's tier, serves every tier.
+    Returns the path of ``dqn.json``."""
+    run_dir, dest_dir = Path(run_dir), Path(dest_dir)
+    last = load_checkpoint(run_dir / "checkpoint" / "last.pt")
+    best = load_checkpoint(run_dir / "checkpoint" / "best.pt", expected_format=WEIGHTS_FORMAT)
+    cfg = DQNConfig.from_dict(last["config"])
+    counters = last["counters"]
+    name = f"dqn_{cfg.tier}.pt"
+    save_atomic({**best, "seed": cfg.seed}, dest_dir / name)
+    summary_path = run_dir / "summary.json"
+    summary = json.loads(summary_path.read_text()) if summary_path.is_file() else {}
+    returns = last["history"]["returns"]
+    record = {
+        "command": command,
+        "seed": cfg.seed,
+        "config": cfg.to_dict(),
+        "wall_time_s": round(float(counters.get("wall_s", 0.0)), 1),
+        "machine": machine_description(),
+        "episodes": int(counters["episodes"]),
+        "frames": int(counters["frames"]),
+        "updates": int(counters["updates"]),
+        "last_call": {k: summary.get(k) for k in ("collector", "timing_s", "steady_frames_per_s", "wall_s_this_call")},
+        "weights_from": f"best.pt (episode {best.get('episodes')})",
+        "validation_of_shipped": best.get("validation"),
+        "final_mean_return_100": float(np.mean(returns[-100:])) if returns else None,
+        "validation_history": last["history"]["validation"],
+        "tiers": {tier: name for tier in TIERS},
+        "note": note,
+    }
+    return write_bytes_atomic(dest_dir / "dqn.json", (json.dumps(record, indent=2) + "\n").encode())
