@@ -15,11 +15,14 @@ import math
 import multiprocessing
 import pathlib
 import queue
+import shutil
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from typing import Callable, Optional, Sequence
 
+import matplotlib
 import numpy as np
 import torch
 from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -33,36 +36,34 @@ from mjnav.errors import MjnavError
 from mjnav.eval.episodes import benchmark_changed, load_episode_set
 from mjnav.eval.metrics import aggregate
 from mjnav.eval.records import EpisodeRecord
-from mjnav.eval.rollout import run_episode
-from mjnav.io import write_bytes_atomic
+from mjnav.eval.rollout import DEFAULT_AGENT_STEP_TIMEOUT_S, check_step_timeout, run_episode
+from mjnav.io import check_output_path, write_bytes_atomic
 from mjnav.sim.tiers import get_tier
 
+PLOT_FORMATS = tuple(sorted(FigureCanvasAgg.get_supported_filetypes()))
+"""File extensions ``--plot`` accepts: the formats matplotlib can save (png, pdf, svg, ...)."""
 TABLE_COLUMNS = ("Algorithm", "Success Rate (%)", "SPL", "Collision Count", "Navigation Time (s)",
                  "Timeouts", "Tip-overs")
 """Columns of the results table: the paper's Table 2, plus the other failure counts."""
 
 
 def run_chunk(tier: str, seeds: Sequence[int], fingerprints: Sequence[str], agents: Sequence[str],
-              on_episode: Optional[Callable[[], None]] = None) -> list[dict]:
+              on_episode: Optional[Callable[[], None]] = None,
+              agent_step_timeout: Optional[float] = DEFAULT_AGENT_STEP_TIMEOUT_S) -> list[dict]:
     """Run every agent on the given held-out episodes of one tier, in one process.
 
     Checks each world's fingerprint against the published set, so a changed
     generator is caught here as well as by the loader. Returns record dicts in
-    (agent, episode) order.
+    (agent, episode) order. An agent that fails, exits or hangs past
+    ``agent_step_timeout`` seconds on one step raises one MjnavError (see ``run_episode``).
     """
     env = make_env(tier, world_seeds=list(seeds))
     set_id = get_tier(tier).id
     out = []
     for agent in agents:
-        policy = load_agent(agent, tier)
+        policy = load_agent_guarded(agent, tier)
         for seed, expected in zip(seeds, fingerprints):
-            try:
-                record = run_episode(env, policy, agent)
-            except MjnavError:
-                raise
-            except Exception as e:
-                raise MjnavError(f"agent {agent!r} failed on {set_id} world seed {seed}: "
-                                 f"{type(e).__name__}: {e}") from None
+            record = run_episode(env, policy, agent, step_timeout=agent_step_timeout)
             world = env.task.world
             if world.seed != seed:
                 raise RuntimeError(f"episode ran world seed {world.seed}, expected {seed}")
@@ -84,12 +85,45 @@ def _init_worker(progress_queue) -> None:
     torch.set_num_threads(1)
 
 
-def _worker_chunk(tier, seeds, fingerprints, agents):
-    return run_chunk(tier, seeds, fingerprints, agents, on_episode=lambda: _progress_queue.put(1))
+def _worker_chunk(tier, seeds, fingerprints, agents, agent_step_timeout):
+    return run_chunk(tier, seeds, fingerprints, agents, on_episode=lambda: _progress_queue.put(1),
+                     agent_step_timeout=agent_step_timeout)
+
+
+def load_agent_guarded(agent: str, tier: str):
+    """``load_agent``, with a plug-in that exits or raises a BaseException while it loads
+    reported as one MjnavError (``load_agent`` itself reports Exceptions)."""
+    try:
+        return load_agent(agent, tier)
+    except (MjnavError, KeyboardInterrupt):
+        raise
+    except SystemExit as e:
+        raise MjnavError(f"agent {agent!r} exited (sys.exit({e.code!r})) while loading for tier {tier!r}") from None
+    except BaseException as e:
+        raise MjnavError(f"agent {agent!r} failed to load for tier {tier!r}: {type(e).__name__}: {e}") from None
+
+
+def check_agent_names(agents: Sequence[str]) -> list[str]:
+    """The agent names as a list; MjnavError when one is listed twice (each agent is
+    evaluated once, and its results are keyed by its name)."""
+    agents = list(agents)
+    repeated = sorted({a for a in agents if agents.count(a) > 1})
+    if repeated:
+        raise MjnavError(f"agent {', '.join(map(repr, repeated))} is listed more than once; "
+                         "list each agent once (duplicates are rejected, not merged)")
+    return agents
+
+
+def _abort_pool(pool) -> None:
+    """Stop a failed bench at once: cancel the queued chunks, end the running workers."""
+    pool.shutdown(wait=False, cancel_futures=True)
+    for process in list((getattr(pool, "_processes", None) or {}).values()):
+        if process.is_alive():
+            process.terminate()
 
 
 def run_bench(tiers: Sequence[str], agents: Sequence[str], episodes: int | None = None, workers: int = 1,
-              progress: bool = True) -> dict:
+              progress: bool = True, agent_step_timeout: Optional[float] = DEFAULT_AGENT_STEP_TIMEOUT_S) -> dict:
     """Evaluate ``agents`` on the held-out sets of ``tiers``.
 
     Args:
@@ -98,13 +132,17 @@ def run_bench(tiers: Sequence[str], agents: Sequence[str], episodes: int | None 
       episodes: a prefix of each tier's set; default the whole set.
       workers: processes to spread the episodes over.
       progress: show a tqdm progress bar on stderr.
+      agent_step_timeout: wall-clock seconds one agent call may take (None: no limit).
 
-    Returns the results document (see :func:`results_document`).
+    Returns the results document (see :func:`results_document`). An agent that
+    fails, exits or hangs raises one MjnavError, from a worker process too.
     """
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise MjnavError(f"workers must be a positive integer, got {workers!r}")
     if not agents:
         raise MjnavError("no agents to evaluate")
+    agents = check_agent_names(agents)
+    agent_step_timeout = check_step_timeout(agent_step_timeout)
     sets = {tier: load_episode_set(tier, episodes, verify=False) for tier in tiers}
     total = sum(len(s) for s in sets.values()) * len(agents)
     bar = None
@@ -122,23 +160,37 @@ def run_bench(tiers: Sequence[str], agents: Sequence[str], episodes: int | None 
             for tier, idx in chunks:
                 s = sets[tier]
                 results.append(run_chunk(tier, [s.seeds[i] for i in idx], [s.fingerprints[i] for i in idx],
-                                         agents, on_episode=(bar.update if bar is not None else None)))
+                                         agents, on_episode=(bar.update if bar is not None else None),
+                                         agent_step_timeout=agent_step_timeout))
         else:
             ctx = multiprocessing.get_context("spawn")
             progress_queue = ctx.Queue()
             with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_worker,
                                      initargs=(progress_queue,)) as pool:
                 futures = [pool.submit(_worker_chunk, tier, [sets[tier].seeds[i] for i in idx],
-                                       [sets[tier].fingerprints[i] for i in idx], list(agents))
+                                       [sets[tier].fingerprints[i] for i in idx], list(agents), agent_step_timeout)
                            for tier, idx in chunks]
-                while not all(f.done() for f in futures):
-                    try:
-                        progress_queue.get(timeout=0.2)
-                        if bar is not None:
-                            bar.update(1)
-                    except queue.Empty:
-                        pass
-                results = [f.result() for f in futures]
+                try:
+                    while not all(f.done() for f in futures):
+                        # The first failed chunk ends the bench: its error is the one reported.
+                        failed = next((f for f in futures if f.done() and f.exception() is not None), None)
+                        if failed is not None:
+                            failed.result()
+                        try:
+                            progress_queue.get(timeout=0.2)
+                            if bar is not None:
+                                bar.update(1)
+                        except queue.Empty:
+                            pass
+                    results = [f.result() for f in futures]
+                except BrokenProcessPool as e:
+                    _abort_pool(pool)
+                    raise MjnavError(f"a bench worker process died ({e}); an agent may have called "
+                                     "os._exit or crashed the interpreter; run with --workers 1 to see "
+                                     "which") from None
+                except BaseException:
+                    _abort_pool(pool)
+                    raise
             if bar is not None:
                 bar.n = total
                 bar.refresh()
@@ -191,10 +243,11 @@ def results_document(records: list[dict], sets: dict, agents: Sequence[str], wor
     }
 
 
-def write_json_atomic(path, document: dict) -> pathlib.Path:
-    """Write the results as JSON via a temporary file and ``os.replace``: never half-written."""
+def write_json_atomic(path, document: dict, flag: Optional[str] = "--json") -> pathlib.Path:
+    """Write the results as JSON via a temporary file and ``os.replace``: never half-written.
+    A failed write raises one MjnavError naming ``flag`` and the path."""
     text = json.dumps(_json_safe(document), indent=1, allow_nan=False) + "\n"
-    return write_bytes_atomic(path, text.encode())
+    return write_bytes_atomic(path, text.encode(), flag)
 
 
 def _fmt(value, pattern):
@@ -239,13 +292,24 @@ def _align(rows) -> str:
     return "\n".join(lines)
 
 
-def plot_results(document: dict, path) -> pathlib.Path:
-    """Bar charts of SR, SPL, collisions and navigation time per agent (paper Figs 4-6).
+def check_plot_path(path, flag: str = "--plot") -> pathlib.Path:
+    """``path`` if :func:`plot_results` can write it (a format in :data:`PLOT_FORMATS`,
+    a writable directory), else MjnavError; see :func:`mjnav.io.check_output_path`."""
+    path = check_output_path(path, flag, suffixes=PLOT_FORMATS)
+    tex = matplotlib.rcParams["pgf.texsystem"]
+    if path.suffix.lower() == ".pgf" and shutil.which(tex) is None:
+        raise MjnavError(f"{flag} {str(path)!r}: matplotlib writes .pgf through {tex}, which is not installed; "
+                         "use .pdf or .svg")
+    return path
+
+
+def plot_results(document: dict, path, flag: str = "--plot") -> pathlib.Path:
+    """Bar charts of SR, SPL, collisions and navigation time per agent (paper Figs 4-6),
+    in the format of the file's extension (one of :data:`PLOT_FORMATS`).
 
     Uses matplotlib's Agg canvas directly, so no global backend is changed.
     """
-    path = pathlib.Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    path = check_plot_path(path, flag)
     tiers = list(document["tiers"])
     agents = document["agents"]
     panels = [("success_rate", "Success Rate (%)"), ("spl", "SPL"),
@@ -269,5 +333,8 @@ def plot_results(document: dict, path) -> pathlib.Path:
                          for t in tiers)
     fig.suptitle(f"mjnav bench ({episodes})")
     buffer = io.BytesIO()
-    fig.savefig(buffer, dpi=110, format=(path.suffix.lstrip(".") or "png"))
-    return write_bytes_atomic(path, buffer.getvalue())
+    try:
+        fig.savefig(buffer, dpi=110, format=path.suffix.lstrip(".").lower())
+    except Exception as e:  # e.g. pgf without LaTeX, avif without its Pillow plug-in
+        raise MjnavError(f"cannot draw {flag} {str(path)!r}: {type(e).__name__}: {e}") from None
+    return write_bytes_atomic(path, buffer.getvalue(), flag)

@@ -1,12 +1,18 @@
 """The one loop that runs a policy through an episode.
 
 Bench, evaluation while training and video rendering all call
-:func:`run_episode`, so an episode means the same thing everywhere.
+:func:`run_episode`, so an episode means the same thing everywhere. It is also
+the one guard at the agent boundary: whatever an agent does inside a call (raise,
+``sys.exit``, write a bad action, hang past the per-step time limit) becomes one
+MjnavError naming the agent, the tier and the world seed.
 """
 
 from __future__ import annotations
 
 import math
+import signal
+import threading
+import time
 from typing import Callable, Optional
 
 import numpy as np
@@ -16,6 +22,10 @@ from tensordict import TensorDict
 from mjnav.errors import MjnavError
 from mjnav.eval.records import EpisodeRecord
 from mjnav.tasks.spaces import N_ACTIONS
+
+DEFAULT_AGENT_STEP_TIMEOUT_S = 60.0
+"""Wall-clock seconds one agent call (a step, or ``reset_episode``) may take by default."""
+_EXPECTED = f"an action is an integer index in 0..{N_ACTIONS - 1} or a one-hot of {N_ACTIONS}"
 
 
 def observation_tensordict(observation: dict) -> TensorDict:
@@ -32,26 +42,175 @@ def observation_tensordict(observation: dict) -> TensorDict:
 
 
 def action_from_tensordict(td, agent: str = "policy") -> int:
-    """The discrete action a policy wrote: an integer index or a one-hot of 4.
+    """The discrete action a policy wrote: an integer index or an exact one-hot of 4.
 
-    Raises MjnavError when the policy wrote no valid action.
+    An index is a Python or numpy integer, or an integer tensor of one element;
+    a one-hot is a tensor of shape (4,) with one 1 and three 0s (any dtype, bool
+    included: TorchRL's ``OneHot`` spec is bool). Booleans, floats (even 2.0), NaN,
+    other vectors (probabilities, logits, [1, 1, 0, 0]) and other shapes raise
+    MjnavError naming the agent.
     """
-    if td is None or "action" not in td.keys():
+    if td is None or not hasattr(td, "keys") or "action" not in td.keys():
         raise MjnavError(f"agent {agent!r} wrote no 'action' key into the TensorDict")
     action = td["action"]
-    if action.numel() == N_ACTIONS and action.dim() >= 1:
-        return int(torch.argmax(action.reshape(-1)).item())
-    if action.numel() != 1:
-        raise MjnavError(f"agent {agent!r} wrote an action of shape {tuple(action.shape)}; "
-                         f"expected an index in 0..{N_ACTIONS - 1} or a one-hot of {N_ACTIONS}")
-    value = float(action.reshape(()).item())
-    if not value.is_integer() or not 0 <= value < N_ACTIONS:
-        raise MjnavError(f"agent {agent!r} wrote action {value}; valid actions are 0..{N_ACTIONS - 1}")
-    return int(value)
+    if isinstance(action, (bool, np.bool_)):
+        raise MjnavError(f"agent {agent!r} wrote the boolean action {action!r}; {_EXPECTED}")
+    if isinstance(action, (int, np.integer)):
+        action = torch.tensor(int(action))
+    elif isinstance(action, np.ndarray):
+        action = torch.from_numpy(action)
+    if not isinstance(action, torch.Tensor):
+        raise MjnavError(f"agent {agent!r} wrote an action of type {type(action).__name__}; {_EXPECTED}")
+    if action.numel() == 1 and action.dim() <= 1:
+        if action.dtype == torch.bool:
+            raise MjnavError(f"agent {agent!r} wrote the boolean action {action.item()!r}; {_EXPECTED}")
+        if action.dtype.is_floating_point or action.dtype.is_complex:
+            raise MjnavError(f"agent {agent!r} wrote action {action.item()!r} of dtype {action.dtype}; "
+                             f"{_EXPECTED} (cast it with .long())")
+        value = int(action.item())
+        if not 0 <= value < N_ACTIONS:
+            raise MjnavError(f"agent {agent!r} wrote action {value}; valid actions are 0..{N_ACTIONS - 1}")
+        return value
+    if tuple(action.shape) == (N_ACTIONS,) and not action.dtype.is_complex:
+        values = action.detach().cpu()
+        ones = values == 1
+        if bool((ones | (values == 0)).all()) and int(ones.sum()) == 1:
+            return int(torch.nonzero(ones)[0, 0])
+        raise MjnavError(f"agent {agent!r} wrote {values.tolist()}, not a one-hot of {N_ACTIONS} "
+                         f"(exactly one 1 and three 0s); {_EXPECTED}")
+    raise MjnavError(f"agent {agent!r} wrote an action of shape {tuple(action.shape)}; {_EXPECTED}")
 
 
-def run_episode(env, policy: Callable, agent_name: str = "policy",
-                on_step: Optional[Callable] = None) -> EpisodeRecord:
+class AgentStepTimeout(BaseException):
+    """Raised inside an agent call that ran past its limit. A BaseException, so an
+    agent's own ``except Exception`` does not swallow it."""
+
+
+class AgentClock:
+    """Wall-clock limit on agent calls: ``with AgentClock(60) as clock: clock.call(policy, td)``.
+
+    In the main thread of a process with ``signal.setitimer`` (Linux, macOS; every
+    bench worker is such a process), ``ITIMER_REAL`` is armed around each call and
+    SIGALRM raises :class:`AgentStepTimeout` inside it: a hung Python loop or sleep
+    is interrupted (code stuck inside one C call is interrupted when the call
+    returns). Elsewhere, a call that ran too long fails after it returns. On exit the
+    previous SIGALRM handler is put back; a timer someone else had armed keeps running
+    and still fires on time, calling its own handler. While it is active, a real
+    Ctrl-C (SIGINT) is noted in ``interrupted``, so a KeyboardInterrupt that an agent
+    raised itself can be told from one.
+    """
+
+    def __init__(self, limit: Optional[float]):
+        self.limit = limit
+        self._main = threading.current_thread() is threading.main_thread()
+        self._timer = limit is not None and self._main and hasattr(signal, "setitimer")
+        self.interrupted = False  # a real SIGINT arrived
+        self.outer_fired = False  # the outer timer's handler ran (its exception is not the agent's)
+        self._deadline = None  # of the call in progress
+        self._outer = None  # (deadline, interval) of the ITIMER_REAL that was armed before
+        self._prev_alarm = self._prev_int = None
+
+    def __enter__(self) -> "AgentClock":
+        if self._timer:
+            self._prev_alarm = signal.signal(signal.SIGALRM, self._on_alarm)
+            delay, interval = signal.setitimer(signal.ITIMER_REAL, 0)
+            if delay > 0:
+                self._outer = (time.monotonic() + delay, interval)
+        if self._main and callable(signal.getsignal(signal.SIGINT)):
+            self._prev_int = signal.signal(signal.SIGINT, self._on_sigint)
+        return self
+
+    def __exit__(self, *exc) -> bool:
+        if self._timer:
+            signal.setitimer(signal.ITIMER_REAL, 0)
+            # None: a handler installed outside Python, which cannot be put back; SIG_DFL is closest.
+            signal.signal(signal.SIGALRM, signal.SIG_DFL if self._prev_alarm is None else self._prev_alarm)
+            if self._outer is not None:
+                deadline, interval = self._outer
+                signal.setitimer(signal.ITIMER_REAL, max(deadline - time.monotonic(), 1e-6), interval)
+        if self._prev_int is not None:
+            signal.signal(signal.SIGINT, self._prev_int)
+        return False
+
+    def call(self, fn: Callable, *args):
+        """``fn(*args)``, raising AgentStepTimeout once it has run for ``limit`` seconds."""
+        if self.limit is None:
+            return fn(*args)
+        start = time.monotonic()
+        if self._timer:
+            self._deadline = start + self.limit
+            self._arm(start)
+        try:
+            result = fn(*args)
+        finally:
+            if self._timer:
+                signal.setitimer(signal.ITIMER_REAL, 0)
+                self._deadline = None
+        if time.monotonic() - start > self.limit:  # not interrupted in time, or it swallowed the alarm
+            raise AgentStepTimeout
+        return result
+
+    def _arm(self, now: float) -> None:
+        due = [d for d in (self._deadline, self._outer and self._outer[0]) if d is not None]
+        if due:
+            signal.setitimer(signal.ITIMER_REAL, max(min(due) - now, 1e-6))
+
+    def _on_alarm(self, signum, frame) -> None:
+        now = time.monotonic()
+        if self._outer is not None and now >= self._outer[0] - 1e-4:
+            deadline, interval = self._outer
+            self._outer = (deadline + interval, interval) if interval else None
+            self.outer_fired = True
+            handler = self._prev_alarm
+            if callable(handler):
+                handler(signum, frame)
+            elif handler == signal.SIG_DFL:  # the default action: end the process, as without us
+                signal.signal(signal.SIGALRM, signal.SIG_DFL)
+                signal.raise_signal(signal.SIGALRM)
+            self.outer_fired = False
+        if self._deadline is not None:
+            if now >= self._deadline - 1e-4:
+                raise AgentStepTimeout
+            self._arm(now)
+
+    def _on_sigint(self, signum, frame) -> None:
+        self.interrupted = True
+        self._prev_int(signum, frame)
+
+
+def _agent_call(clock: AgentClock, agent: str, where: Callable[[], str], fn: Callable, *args):
+    """``clock.call(fn, *args)``; anything the agent raises, exit included, becomes one MjnavError."""
+    try:
+        return clock.call(fn, *args)
+    except BaseException as e:
+        if clock.outer_fired or (isinstance(e, KeyboardInterrupt) and clock.interrupted):
+            raise  # someone else's timer handler, or a real Ctrl-C: not the agent's doing
+        if isinstance(e, AgentStepTimeout):
+            message = (f"agent {agent!r} took longer than {clock.limit:g} s on one call ({where()}); "
+                       "a hung agent? raise the limit with --agent-step-timeout SECONDS")
+        elif isinstance(e, SystemExit):
+            message = f"agent {agent!r} exited (sys.exit({e.code!r})) on {where()}; an agent must return an action"
+        else:
+            detail = str(e) if isinstance(e, MjnavError) else f"{type(e).__name__}: {e}"
+            message = f"agent {agent!r} failed on {where()}: {detail}"
+        raise MjnavError(message) from None
+
+
+def check_step_timeout(value, what: str = "agent step timeout") -> Optional[float]:
+    """A per-step limit in seconds: a positive finite number, or 0 / None for no limit."""
+    if value is None:
+        return None
+    try:
+        seconds = float(value)
+    except (TypeError, ValueError):
+        seconds = math.nan
+    if isinstance(value, bool) or not math.isfinite(seconds) or seconds < 0:
+        raise MjnavError(f"{what} must be a number of seconds >= 0 (0: no limit), got {value!r}")
+    return seconds or None
+
+
+def run_episode(env, policy: Callable, agent_name: str = "policy", on_step: Optional[Callable] = None,
+                step_timeout: Optional[float] = DEFAULT_AGENT_STEP_TIMEOUT_S) -> EpisodeRecord:
     """Reset ``env`` and run ``policy`` until the episode ends.
 
     ``policy`` maps a TensorDict (see :func:`observation_tensordict`) to one with
@@ -59,23 +218,38 @@ def run_episode(env, policy: Callable, agent_name: str = "policy",
     with ``info = {"static_map": ..., "spec": ...}``: the episode's known static
     map, for planners. ``on_step(env, timestep)`` is called after the reset and
     after every step (renderers use it).
+
+    Each agent call may take ``step_timeout`` seconds of wall clock (None: no
+    limit; see :class:`AgentClock`). An agent that raises, exits, writes an invalid
+    action (see :func:`action_from_tensordict`) or runs out of time raises one
+    MjnavError naming the agent, the tier and the world seed.
     """
+    step_timeout = check_step_timeout(step_timeout)
     timestep = env.reset()
     task = env.task
     world = task.world
-    if hasattr(policy, "reset_episode"):
-        policy.reset_episode({"static_map": world.static_map, "spec": task.spec})
-    if on_step is not None:
-        on_step(env, timestep)
+    spec = task.spec
+
+    def where() -> str:
+        return f"{spec.id} world seed {world.seed} at step {task.step_count}"
+
     total = 0.0
-    with torch.no_grad():
+    with AgentClock(step_timeout) as clock, torch.no_grad():
+        if hasattr(policy, "reset_episode"):
+            _agent_call(clock, agent_name, lambda: f"{spec.id} world seed {world.seed} in reset_episode",
+                        policy.reset_episode, {"static_map": world.static_map, "spec": spec})
+        if on_step is not None:
+            on_step(env, timestep)
         while not timestep.last():
-            action = action_from_tensordict(policy(observation_tensordict(timestep.observation)), agent_name)
+            td = _agent_call(clock, agent_name, where, policy, observation_tensordict(timestep.observation))
+            try:
+                action = action_from_tensordict(td, agent_name)
+            except MjnavError as e:
+                raise MjnavError(f"{e} ({where()})") from None
             timestep = env.step(action)
             total += float(timestep.reward)
             if on_step is not None:
                 on_step(env, timestep)
-    spec = task.spec
     return EpisodeRecord(
         tier=spec.name, tier_version=spec.version, world_seed=world.seed, agent=agent_name,
         outcome=task.outcome or "diverged", steps=task.step_count, time_s=task.step_count * spec.control_dt,

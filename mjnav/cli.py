@@ -4,6 +4,8 @@ Each subcommand lives in its own module under ``mjnav/commands/`` exposing
 ``add_parser(subparsers)`` and ``run(args) -> int``. The CLI sets rendering
 defaults (``MUJOCO_GL=egl`` unless the user set it) before anything imports
 mujoco, and turns every ``MjnavError`` into one line on stderr and exit code 2.
+A ``MUJOCO_GL`` that mujoco or dm_control would reject, or whose backend fails to
+load while they are imported, is one such line too, for every command.
 """
 
 from __future__ import annotations
@@ -17,14 +19,71 @@ from mjnav.errors import MjnavError
 
 COMMANDS = ("bench", "train", "render", "perf", "episodes")
 """Subcommands, one module each under ``mjnav/commands/``, in ``--help`` order."""
+MUJOCO_GL_VALUES = ("egl", "osmesa", "glfw", "", "1", "on", "true", "enable", "enabled",
+                    "0", "off", "false", "disable", "disabled")
+"""``MUJOCO_GL`` values both mujoco and dm_control accept (dm_control compares them
+exactly, in lower case): egl, osmesa, glfw and its synonyms, and the values that turn
+rendering off (commands that do not render work with those)."""
+_GL_MODULES = ("OpenGL", os.path.join("mujoco", "egl"), os.path.join("mujoco", "osmesa"),
+               os.path.join("mujoco", "glfw"), os.path.join("mujoco", "rendering"),
+               os.path.join("dm_control", "_render"))
+"""Where an import error of a GL backend comes from (PyOpenGL, mujoco's and dm_control's GL code)."""
+
+
+def check_mujoco_gl(value: str) -> None:
+    """Raise MjnavError unless ``value`` is a ``MUJOCO_GL`` that mujoco and dm_control accept."""
+    if value not in MUJOCO_GL_VALUES:
+        raise MjnavError(f"MUJOCO_GL={value!r} is not a rendering backend; use egl (headless), osmesa or "
+                         "glfw, in lower case, or off to turn rendering off")
+
+
+def _caused_by_gl(error: BaseException) -> bool:
+    """Whether ``error`` (or one it arose from) was raised inside GL backend code."""
+    seen = set()
+    while error is not None and id(error) not in seen:
+        seen.add(id(error))
+        tb = error.__traceback__
+        while tb is not None:
+            filename = tb.tb_frame.f_code.co_filename
+            if any(os.sep + part + os.sep in filename for part in _GL_MODULES):
+                return True
+            tb = tb.tb_next
+        error = error.__cause__ or error.__context__
+    return False
+
+
+def _gl_load_error(value: str, error: BaseException, default: bool) -> str:
+    reason = " ".join(str(error).split()) or type(error).__name__
+    whose = " (mjnav's default)" if default else ""
+    need = {"egl": "install libEGL (apt-get install libegl1 libegl-mesa0)",
+            "osmesa": "install OSMesa (apt-get install libosmesa6)"}.get(value, "glfw needs a display")
+    return (f"MUJOCO_GL={value!r}{whose} failed to load ({type(error).__name__}: {reason}); {need}, "
+            "or use another of egl (headless), osmesa, glfw, or off for commands that do not render")
+
+
+def _error(command: str, message: str) -> int:
+    # One line, always: a wrapped library message may span several.
+    print(f"{command}: error: {' '.join(message.split())}", file=sys.stderr)
+    return 2
 
 
 def main(argv=None) -> int:
     """Entry point of the ``mjnav`` console script."""
+    default_gl = "MUJOCO_GL" not in os.environ
     os.environ.setdefault("MUJOCO_GL", "egl")
+    gl = os.environ["MUJOCO_GL"]
+    try:
+        check_mujoco_gl(gl)
+    except MjnavError as e:
+        return _error("mjnav", str(e))
     # The commands are imported only now: importing mujoco and dm_control reads
     # MUJOCO_GL once, so it must be set first (``import mjnav`` loads neither).
-    modules = {name: importlib.import_module(f"mjnav.commands.{name}") for name in COMMANDS}
+    try:
+        modules = {name: importlib.import_module(f"mjnav.commands.{name}") for name in COMMANDS}
+    except Exception as e:
+        if not _caused_by_gl(e):
+            raise
+        return _error("mjnav", _gl_load_error(gl, e, default_gl))
     parser = argparse.ArgumentParser(prog="mjnav", description="MuJoCo navigation benchmark")
     sub = parser.add_subparsers(dest="command", required=True)
     for module in modules.values():
@@ -33,10 +92,7 @@ def main(argv=None) -> int:
     try:
         return int(modules[args.command].run(args) or 0)
     except MjnavError as e:
-        # One line, always: a wrapped library message may span several.
-        message = " ".join(str(e).split())
-        print(f"mjnav {args.command}: error: {message}", file=sys.stderr)
-        return 2
+        return _error(f"mjnav {args.command}", str(e))
     except KeyboardInterrupt:
         print(f"mjnav {args.command}: interrupted", file=sys.stderr)
         return 130

@@ -1,4 +1,13 @@
-"""Atomic file writes: a crash never leaves a half-written results file."""
+"""Output files: one check before the work starts, and atomic writes after it.
+
+:func:`check_output_path` is the one validation of an output file path (every
+``--json``, ``--plot`` and ``--out`` of the CLI goes through it before any work
+starts): not an existing directory or special file, the parent must already exist
+and be a writable directory, and the extension must be one the writer supports.
+:func:`write_bytes_atomic` writes through a temporary file in the same directory and
+renames it over the target, so a crash never leaves a half-written results file; a
+failed write removes the temporary file and raises a one-line MjnavError.
+"""
 
 from __future__ import annotations
 
@@ -6,26 +15,110 @@ import json
 import os
 import tempfile
 from pathlib import Path
+from typing import Iterable, Optional
+
+from mjnav.errors import MjnavError
 
 
-def write_bytes_atomic(path, data: bytes) -> Path:
-    """Write ``data`` to a temp file beside ``path``, fsync, then rename over it."""
+def _describe(flag: Optional[str], path) -> str:
+    return f"{flag} {str(path)!r}" if flag else repr(str(path))
+
+
+def check_output_path(path, flag: str, suffixes: Optional[Iterable[str]] = None) -> Path:
+    """Return ``path`` (``~`` expanded) if a file can be written there, else raise MjnavError.
+
+    Args:
+      path: the output file.
+      flag: how the message names it, e.g. ``--json``.
+      suffixes: allowed extensions without the dot (``("png", "pdf")``), compared in
+        lower case; None allows any name.
+
+    The parent directory must exist (it is not created), be a directory and be
+    writable; the path must not be an existing directory or a special file (which the
+    rename would replace).
+    """
+    if not isinstance(path, (str, os.PathLike)) or not str(path).strip():
+        raise MjnavError(f"{flag} needs a file name, got {path!r}")
+    p = Path(path).expanduser()
+    if suffixes is not None:
+        allowed = tuple(s.lower().lstrip(".") for s in suffixes)
+        if p.suffix.lower().lstrip(".") not in allowed:
+            raise MjnavError(f"{flag} must be a file ending in {', '.join('.' + s for s in allowed)}, "
+                             f"got {str(p)!r}")
+    if p.is_dir():
+        raise MjnavError(f"{flag} {str(p)!r} is a directory; give a file name")
+    if p.exists() and not p.is_file():
+        raise MjnavError(f"{flag} {str(p)!r} is not a regular file; give a file name")
+    parent = p.parent
+    if not parent.is_dir():
+        # The nearest ancestor that exists tells a missing folder from a file in the way.
+        ancestor = next((a for a in parent.parents if a.exists()), None) if not parent.exists() else parent
+        if ancestor is not None and not ancestor.is_dir():
+            raise MjnavError(f"cannot write {flag} {str(p)!r}: {str(ancestor)!r} is a file, not a directory")
+        raise MjnavError(f"cannot write {flag} {str(p)!r}: directory {str(parent)!r} does not exist")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise MjnavError(f"cannot write {flag} {str(p)!r}: directory {str(parent)!r} is not writable")
+    return p
+
+
+def default_file_mode() -> int:
+    """The permission bits ``open(path, "w")`` gives a new file: ``0o666`` less the umask."""
+    return 0o666 & ~_umask()
+
+
+def _umask() -> int:
+    try:  # Linux: read it without changing it (os.umask sets it process-wide, for every thread)
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    except (OSError, ValueError, IndexError):
+        pass
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+def write_bytes_atomic(path, data: bytes, flag: Optional[str] = None) -> Path:
+    """Write ``data`` to a temp file beside ``path``, fsync, then rename over it.
+
+    Missing parent directories are created. The file gets the permissions a plain
+    ``open(path, "w")`` would give it (``0o666`` less the umask), not mkstemp's
+    ``0o600``. Any OS error (read-only or full disk, a file in the way) removes the
+    temp file and raises a one-line MjnavError naming ``flag`` (e.g. ``--json``) and
+    the path.
+    """
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    tmp = None
     try:
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as e:
+            in_the_way = "; a file is in the way" if isinstance(e, (FileExistsError, NotADirectoryError)) else ""
+            raise MjnavError(f"cannot write {_describe(flag, path)}: cannot create directory "
+                             f"{str(path.parent)!r} ({e.strerror or e}{in_the_way})") from None
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
         with os.fdopen(fd, "wb") as f:
+            try:
+                os.fchmod(f.fileno(), default_file_mode())
+            except OSError:  # a file system without Unix permissions: keep what it gives
+                pass
             f.write(data)
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+        tmp = None
+    except OSError as e:
+        raise MjnavError(f"cannot write {_describe(flag, path)}: {e.strerror or e or type(e).__name__}") from None
+    finally:
+        if tmp is not None:
+            try:
+                os.unlink(tmp)
+            except FileNotFoundError:
+                pass
     return path
 
 
-def write_json_atomic(path, obj) -> Path:
-    """JSON-encode ``obj`` and write it atomically."""
-    return write_bytes_atomic(path, (json.dumps(obj, indent=2, sort_keys=True) + "\n").encode())
+def write_json_atomic(path, obj, flag: Optional[str] = None) -> Path:
+    """JSON-encode ``obj`` and write it atomically (see :func:`write_bytes_atomic`)."""
+    return write_bytes_atomic(path, (json.dumps(obj, indent=2, sort_keys=True) + "\n").encode(), flag)

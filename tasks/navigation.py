@@ -240,14 +240,21 @@ class Navigate(composer.Task):
         self._action = 3
 
     def before_step(self, physics, action, random_state):
-        try:
+        # A Python or numpy integer, or an integer array/tensor of shape (); booleans,
+        # floats (even 2.0), NaN and any other shape or type raise.
+        a = None
+        if isinstance(action, (int, np.integer)) and not isinstance(action, bool):
             a = int(action)
-            valid = a == action and 0 <= a < N_ACTIONS
-        except (TypeError, ValueError):
-            valid = False
-        if not valid:
+        elif getattr(action, "shape", None) == () and not isinstance(action, np.bool_):
+            try:
+                array = np.asarray(action)
+            except (TypeError, ValueError, RuntimeError):  # e.g. a tensor on a GPU
+                array = None
+            if array is not None and array.dtype.kind in "iu":
+                a = int(array)
+        if a is None or not 0 <= a < N_ACTIONS:
             raise MjnavError(f"action must be an integer in 0..{N_ACTIONS - 1} "
-                             f"({', '.join(ACTION_NAMES)}), got {action!r}")
+                             f"({', '.join(ACTION_NAMES)}), got {action!r} ({type(action).__name__})")
         self._action = a
         self._prev_goal_distance = self._goal_distance
         self._data.ctrl[self._actuator_ids] = self._wheel_targets[a]

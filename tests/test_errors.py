@@ -18,7 +18,8 @@ def test_unknown_override_lists_valid_fields():
 
 
 @pytest.mark.parametrize("override", [{"n_static": "many"}, {"n_static": 2.5}, {"moving_speed": 1.0},
-                                      {"lidar": {"beams": 4}}, {"lidar": {"bogus": 1}}, {"passage_gap": 0.3}])
+                                      {"lidar": {"beams": 4}}, {"lidar": {"bogus": 1}}, {"passage_gap": 0.3},
+                                      {"arena_size": -1}, {"physics_dt": 0.0}, {"lidar": {"beams": 100000}}])
 def test_bad_override_values(override):
     with pytest.raises(MjnavError):
         mjnav.make_env("low", **override)
@@ -30,7 +31,7 @@ def test_bad_seed(seed):
         mjnav.make_env("low", seed=seed)
 
 
-@pytest.mark.parametrize("action", [4, -1, 1.5, "left", None, np.array([0, 1])])
+@pytest.mark.parametrize("action", [4, -1, 1.5, 2.0, True, np.float64(1.0), "left", None, np.array([0, 1])])
 def test_action_out_of_range(action):
     env = mjnav.make_env("low", seed=0)
     env.reset()

@@ -144,3 +144,21 @@ def test_import_mjnav_registers_nothing():
             "gymnasium.make('mjnav.envs.gym_env:mjnav/Navigate-high-v1').close()")
     subprocess.run([sys.executable, "-c", code], check=True, timeout=120,
                    env={**__import__("os").environ, "MUJOCO_GL": "egl"})
+
+
+def test_front_ends_pass_actions_through_to_the_task_check():
+    """A fractional action is refused, not truncated, by every front-end."""
+    import gymnasium as gym
+
+    import mjnav.envs.gym_env  # noqa: F401  (registers the ids)
+    from mjnav.errors import MjnavError
+
+    env = make_torchrl_env("low", seed=0)
+    td = env.reset()
+    td["action"] = torch.tensor(2.7)
+    with pytest.raises(MjnavError):
+        env.step(td)
+    genv = gym.make("mjnav/Navigate-low-v1")
+    genv.reset(seed=0)
+    with pytest.raises(MjnavError):
+        genv.unwrapped.step(2.7)

@@ -109,3 +109,12 @@ def test_publish_ships_best_weights_with_provenance(tmp_path):
         assert key in record, key
     assert record["tiers"] == {"low": "dqn_low.pt", "medium": "dqn_low.pt", "high": "dqn_low.pt"}
     policy_from_weights(tmp_path / "weights" / "dqn_low.pt")
+
+
+def test_resuming_a_finished_run_changes_nothing(tmp_path):
+    cfg = DQNConfig(tier="low", max_steps=10, num_envs=2, frames_per_batch=4, batch_size=4, learning_starts=0,
+                    checkpoint_every=1, eval_episodes=0, collector="sync", compile=False, episodes=2, seed=4)
+    run = train(cfg, out_dir=tmp_path / "run", progress=False)
+    before = {p: p.read_bytes() for p in run.rglob("*") if p.is_file()}
+    assert train(resume=run, progress=False) == run
+    assert {p: p.read_bytes() for p in run.rglob("*") if p.is_file()} == before

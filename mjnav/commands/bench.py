@@ -7,10 +7,12 @@ import time
 
 import torch
 
-from mjnav.agents.registry import SHIPPED_AGENTS, available_agents, load_agent
+from mjnav.agents.registry import SHIPPED_AGENTS, available_agents
 from mjnav.commands.video_options import add_video_arguments, record_videos_for_bench, videos_requested
 from mjnav.errors import MjnavError
 from mjnav.eval import bench
+from mjnav.eval.rollout import DEFAULT_AGENT_STEP_TIMEOUT_S, check_step_timeout
+from mjnav.io import check_output_path
 from mjnav.sim.tiers import TIERS
 
 TIER_CHOICES = ("low", "medium", "high", "all")
@@ -28,10 +30,16 @@ def add_parser(subparsers) -> None:
                    help="comma-separated agents (default: every shipped agent that is available)")
     p.add_argument("--agent", dest="agents_single", default=None, help="one agent (same as --agents NAME)")
     p.add_argument("--episodes", default=None, help="evaluate the first N episodes of each set (default: all)")
-    p.add_argument("--json", default=None, help="write aggregate results and per-episode records here")
-    p.add_argument("--plot", default=None, help="write bar charts of SR, SPL, collisions and time here")
+    p.add_argument("--json", default=None,
+                   help="write aggregate results and per-episode records to this file (its directory must exist)")
+    p.add_argument("--plot", default=None,
+                   help="write bar charts of SR, SPL, collisions and time to this .png, .pdf, .svg, ... file "
+                        "(its directory must exist)")
     p.add_argument("--workers", default="1", help="processes to spread the episodes over (default: 1)")
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    p.add_argument("--agent-step-timeout", default=str(DEFAULT_AGENT_STEP_TIMEOUT_S), metavar="SECONDS",
+                   help=f"fail when an agent takes longer than this on one step "
+                        f"(default {DEFAULT_AGENT_STEP_TIMEOUT_S:g}; 0: no limit)")
     add_video_arguments(p)
 
 
@@ -52,14 +60,19 @@ def run(args) -> int:
     tiers = list(TIERS) if args.tier == "all" else [args.tier]
     episodes = None if args.episodes is None else _positive_int(args.episodes, "--episodes")
     workers = _positive_int(args.workers, "--workers")
+    step_timeout = check_step_timeout(args.agent_step_timeout, "--agent-step-timeout")
+    # Every output is checked before any episode runs: a typo must not cost a bench.
+    json_path = None if args.json is None else check_output_path(args.json, "--json")
+    plot_path = None if args.plot is None else bench.check_plot_path(args.plot, "--plot")
     requested = args.agents if args.agents is not None else args.agents_single
     if requested is not None:
         agents = [a.strip() for a in requested.split(",") if a.strip()]
         if not agents:
             raise MjnavError("--agents needs at least one agent name")
+        bench.check_agent_names(agents)
         for agent in agents:
             for tier in tiers:
-                load_agent(agent, tier)  # fail here, before any worker starts
+                bench.load_agent_guarded(agent, tier)  # fail here, before any worker starts
     else:
         agents = []
         per_tier = [available_agents(t) for t in tiers]
@@ -69,14 +82,12 @@ def run(args) -> int:
                 print(f"note: skipping {name}: {missing[0]}", file=sys.stderr)
             else:
                 agents.append(name)
-    if args.json is not None and not str(args.json).strip():
-        raise MjnavError("--json needs a file path")
-    n_videos = videos_requested(args)  # validates the video options before any episode runs
+    n_videos = videos_requested(args)  # validates the video options and creates --video-dir
     torch.set_num_threads(1)
 
     started = time.time()
     document = bench.run_bench(tiers, agents, episodes=episodes, workers=workers,
-                               progress=not args.no_progress)
+                               progress=not args.no_progress, agent_step_timeout=step_timeout)
     document["command"] = "mjnav bench " + " ".join(_argv_of(args))
     for tier in tiers:
         print(bench.format_table(document, tier))
@@ -84,10 +95,10 @@ def run(args) -> int:
     if len(tiers) > 1:
         print(bench.format_tier_success_table(document))
         print()
-    if args.json:
-        print(f"results: {bench.write_json_atomic(args.json, document)}")
-    if args.plot:
-        print(f"plot: {bench.plot_results(document, args.plot)}")
+    if json_path is not None:
+        print(f"results: {bench.write_json_atomic(json_path, document, '--json')}")
+    if plot_path is not None:
+        print(f"plot: {bench.plot_results(document, plot_path, '--plot')}")
     if n_videos:
         _record_videos(args, document, tiers, agents)
     print(f"mjnav bench: {len(agents)} agent(s) x {sum(d['episodes'] for d in document['tiers'].values())} "
@@ -104,7 +115,7 @@ def _record_videos(args, document, tiers, agents) -> None:
     scored = {(r["tier"], r["agent"], r["world_seed"]): r for r in document["records"]}
     for tier in tiers:
         for agent in agents:
-            for summary in record_videos_for_bench(args, tier, agent, load_agent(agent, tier)):
+            for summary in record_videos_for_bench(args, tier, agent, bench.load_agent_guarded(agent, tier)):
                 rec = summary["record"]
                 ref = scored.get((tier, agent, rec["world_seed"]))
                 same = ref is not None and (ref["outcome"], ref["steps"]) == (rec["outcome"], rec["steps"])
@@ -120,4 +131,6 @@ def _argv_of(args) -> list[str]:
         if getattr(args, flag) is not None:
             out.append(f"--{flag} {getattr(args, flag)}")
     out.append(f"--workers {args.workers}")
+    if float(args.agent_step_timeout) != DEFAULT_AGENT_STEP_TIMEOUT_S:
+        out.append(f"--agent-step-timeout {args.agent_step_timeout}")
     return out

@@ -7,6 +7,9 @@ version's set with this command.
 
 from __future__ import annotations
 
+import os
+from pathlib import Path
+
 from mjnav.errors import MjnavError
 from mjnav.eval.episodes import DEFAULT_EPISODES, EPISODES_DIR, load_episode_set, write_episode_set
 from mjnav.sim.tiers import TIERS
@@ -37,6 +40,12 @@ def run(args) -> int:
     if args.tier not in TIER_CHOICES:
         raise MjnavError(f"unknown tier {args.tier!r}; valid: {', '.join(TIER_CHOICES)}")
     tiers = list(TIERS) if args.tier == "all" else [args.tier]
+    if not args.check:  # before any world is generated; a missing --dir is created
+        directory = Path(args.dir).expanduser()
+        if directory.exists() and not directory.is_dir():
+            raise MjnavError(f"--dir {str(directory)!r} is not a directory")
+        if directory.is_dir() and not os.access(directory, os.W_OK | os.X_OK):
+            raise MjnavError(f"--dir {str(directory)!r} is not writable")
     for tier in tiers:
         if args.check:
             episode_set = load_episode_set(tier, verify=True, directory=args.dir)

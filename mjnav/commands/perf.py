@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from mjnav.errors import MjnavError
-from mjnav.io import write_json_atomic
+from mjnav.io import check_output_path, write_json_atomic
 from mjnav.sim.tiers import TIERS
 from mjnav.tools.perf import measure_env_speed
 from mjnav.tools.perf_train import format_report, run_train_perf
@@ -17,7 +17,11 @@ def add_parser(sub):
     p.add_argument("--beams", type=int, default=None, help="LiDAR beam count (default: the tier's, 360)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--json", default=None, help="write results to this JSON file")
-    p.add_argument("--train", action="store_true", help="measure a short DQN training run instead")
+    p.add_argument("--train", action="store_true",
+                   help="measure DQN training speed instead: learner vs a plain-torch update, collection sync "
+                        "and async, end-to-end training at one update per frame, resets")
+    p.add_argument("--frames", type=int, default=16000,
+                   help="--train: frames of each end-to-end training measurement (default 16000)")
 
 
 def run(args) -> int:
@@ -28,10 +32,13 @@ def run(args) -> int:
             raise MjnavError(f"unknown tier {t!r}; valid tiers: {', '.join(TIERS)}, all")
     if args.steps <= 0:
         raise MjnavError(f"--steps must be positive, got {args.steps}")
+    json_path = None if args.json is None else check_output_path(args.json, "--json")  # before measuring
+    if args.frames <= 0:
+        raise MjnavError(f"--frames must be positive, got {args.frames}")
     if args.train:
         results = []
         for t in tiers:
-            results.append(run_train_perf(t))
+            results.append(run_train_perf(t, frames=args.frames, seed=args.seed))
             print(format_report(results[-1]))
     else:
         results = []
@@ -42,6 +49,6 @@ def run(args) -> int:
                   f"physics-only {r['physics_only_control_steps_per_s']:8.1f} steps/s  ratio {r['ratio']:.3f} "
                   f"(blocks p10-p90 {r['block_ratio_p10']:.3f}-{r['block_ratio_p90']:.3f}, "
                   f"totals {r['ratio_of_totals']:.3f})  resets {r['resets']} ({r['reset_ms'] or 0:.0f} ms each)")
-    if args.json:
-        write_json_atomic(args.json, results[0] if len(results) == 1 else results)
+    if json_path is not None:
+        write_json_atomic(json_path, results[0] if len(results) == 1 else results, "--json")
     return 0

@@ -9,12 +9,14 @@ set it) before this module imports mujoco.
 
 from __future__ import annotations
 
-from mjnav.agents.registry import load_agent
 from mjnav.commands.video_options import held_out_world_seeds
 from mjnav.envs.dm import check_seed, make_env
 from mjnav.errors import MjnavError
+from mjnav.eval.bench import load_agent_guarded
 from mjnav.eval.episodes import load_episode_set
+from mjnav.eval.rollout import DEFAULT_AGENT_STEP_TIMEOUT_S, check_step_timeout
 from mjnav.sim.tiers import TIERS
+from mjnav.tools.gl import gl_backend
 from mjnav.tools.scene import DEFAULT_HEIGHT, DEFAULT_WIDTH, VIEWS, check_frame_size, check_view
 from mjnav.tools.video import check_video_path, record_episode_video
 
@@ -40,6 +42,9 @@ def add_parser(sub) -> None:
                    help=f"view height in pixels (default {DEFAULT_HEIGHT})")
     p.add_argument("--fps", type=float, default=None, help="frames per second (default 1 / control period)")
     p.add_argument("--no-progress", dest="progress", action="store_false", help="hide the progress bar")
+    p.add_argument("--agent-step-timeout", default=str(DEFAULT_AGENT_STEP_TIMEOUT_S), metavar="SECONDS",
+                   help=f"fail when the agent takes longer than this on one step "
+                        f"(default {DEFAULT_AGENT_STEP_TIMEOUT_S:g}; 0: no limit)")
 
 
 def run(args) -> int:
@@ -47,9 +52,11 @@ def run(args) -> int:
     if args.tier not in TIERS:
         raise MjnavError(f"unknown tier {args.tier!r}; valid tiers: {', '.join(TIERS)}")
     # Cheap checks first, so a typo fails before an agent or a model loads.
-    out = check_video_path(args.out)
+    out = check_video_path(args.out, "--out")
     view = check_view(args.view)
     check_frame_size(args.width, args.height)
+    step_timeout = check_step_timeout(args.agent_step_timeout, "--agent-step-timeout")
+    gl_backend()  # a MUJOCO_GL that cannot render fails before the agent loads
     if args.seed is not None:
         world_seed = check_seed(args.seed, "--seed")
     else:
@@ -58,11 +65,12 @@ def run(args) -> int:
             raise MjnavError(f"--episode must be in 0..{size - 1} (the held-out set of {args.tier}), "
                              f"got {args.episode}")
         world_seed = held_out_world_seeds(args.tier, args.episode + 1)[args.episode]
-    policy = load_agent(args.agent, args.tier)
+    policy = load_agent_guarded(args.agent, args.tier)
     agent_name = str(args.agent)
     env = make_env(args.tier, world_seeds=[world_seed])
     summary = record_episode_video(env, policy, out, view=view, width=args.width, height=args.height,
-                                   fps=args.fps, agent_name=agent_name, progress=args.progress)
+                                   fps=args.fps, agent_name=agent_name, progress=args.progress,
+                                   step_timeout=step_timeout)
     record = summary["record"]
     print(f"wrote {summary['path']}: {summary['frames']} frames ({summary['width']}x{summary['height']}, "
           f"{summary['fps']:g} fps); {record['outcome']} after {record['steps']} steps "

@@ -7,12 +7,15 @@ held-out episodes of every agent on every tier as ``DIR/<tier>_<agent>_ep<NNN>.m
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 from typing import Callable, Optional
 
 from mjnav.envs.dm import make_env
 from mjnav.errors import MjnavError
 from mjnav.eval.episodes import load_episode_set
+from mjnav.eval.rollout import DEFAULT_AGENT_STEP_TIMEOUT_S
+from mjnav.tools.gl import gl_backend
 from mjnav.tools.scene import VIEWS
 from mjnav.tools.video import EpisodeVideo, record_episode_video
 
@@ -31,7 +34,8 @@ def videos_requested(args) -> int:
     """How many episodes per agent the parsed ``args`` ask to record (0: none).
 
     Validates the video options and creates ``--video-dir``; raises MjnavError
-    for ``--videos`` without ``--video-dir`` or a negative count.
+    for ``--videos`` without ``--video-dir``, a negative count, a ``--video-dir`` that
+    is a file or cannot be created or written, or a ``MUJOCO_GL`` that cannot render.
     """
     video_dir, count = getattr(args, "video_dir", None), getattr(args, "videos", None)
     if video_dir is None:
@@ -47,7 +51,11 @@ def videos_requested(args) -> int:
     try:
         video_dir.mkdir(parents=True, exist_ok=True)
     except OSError as e:
-        raise MjnavError(f"cannot create --video-dir {str(video_dir)!r}: {e.strerror or e}") from e
+        raise MjnavError(f"cannot create --video-dir {str(video_dir)!r}: {e.strerror or e}") from None
+    if not os.access(video_dir, os.W_OK | os.X_OK):
+        raise MjnavError(f"--video-dir {str(video_dir)!r} is not writable")
+    if count:
+        gl_backend()  # a MUJOCO_GL that cannot render fails now, not after the bench
     return count
 
 
@@ -95,10 +103,11 @@ def record_videos_for_bench(args, tier: str, agent_name: str, policy: Callable, 
     count = videos_requested(args)
     if not count:
         return []
+    step_timeout = getattr(args, "agent_step_timeout", DEFAULT_AGENT_STEP_TIMEOUT_S)
     summaries = []
     for i, seed in enumerate(held_out_world_seeds(tier, count)):
         env = make_env(tier, world_seeds=[seed], **env_overrides)
         summaries.append(record_episode_video(
             env, policy, bench_video_path(args.video_dir, tier, agent_name, i), view=args.video_view,
-            agent_name=agent_name, progress=False))
+            agent_name=agent_name, progress=False, step_timeout=step_timeout))
     return summaries

@@ -73,7 +73,7 @@ class NavigateEnv(gym.Env):
 
     def step(self, action):
         """Apply one of the four discrete actions for one 0.1 s control step."""
-        timestep = self._env.step(int(action))
+        timestep = self._env.step(action)  # the task rejects anything but an integer 0..3
         last = timestep.last()
         terminated = bool(last and timestep.discount == 0.0)
         truncated = bool(last and not terminated)

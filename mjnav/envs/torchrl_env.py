@@ -157,7 +157,8 @@ class NavigationEnv(EnvBase):
         actions = tensordict.get("action").reshape(-1).tolist()
         start = time.perf_counter()
         for i, env in enumerate(self._envs):
-            self._record(i, env.step(int(actions[i])), stepped=True)
+            # Passed as given: the task rejects anything but an integer 0..3.
+            self._record(i, env.step(actions[i]), stepped=True)
         self.sim_seconds += time.perf_counter() - start
         return self._as_td(with_reward=True)
 

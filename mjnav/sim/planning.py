@@ -7,6 +7,7 @@ The map is rasterised from the generator's obstacle list, never from rendering.
 
 from __future__ import annotations
 
+import bisect
 import functools
 import math
 from dataclasses import dataclass
@@ -51,9 +52,19 @@ class StaticMap:
         """(rows, cols) index arrays of the cells containing world points ``(N, 2)``,
         clipped to the grid: the vectorised :meth:`world_to_cell`."""
         points = np.asarray(points)
-        cols = np.clip(np.floor((points[:, 0] - self.origin[0]) / self.cell_size).astype(int), 0, self.shape[1] - 1)
-        rows = np.clip(np.floor((points[:, 1] - self.origin[1]) / self.cell_size).astype(int), 0, self.shape[0] - 1)
-        return rows, cols
+        rows, cols = self.shape
+        # minimum/maximum: the same integers as np.clip, at a fraction of its per-call cost.
+        if points.dtype == np.float64 and points.ndim == 2 and points.shape[1] == 2:
+            # Both coordinates in one pass of each operation; elementwise the same
+            # float64 arithmetic as the per-column form below.
+            cells = np.floor((points - self.origin) / self.cell_size).astype(int)
+            np.maximum(cells, 0, out=cells)
+            np.minimum(cells, (cols - 1, rows - 1), out=cells)
+            return cells[:, 1], cells[:, 0]
+        # Other dtypes: per column, where a float32 input stays float32 arithmetic.
+        c = np.minimum(np.maximum(np.floor((points[:, 0] - self.origin[0]) / self.cell_size).astype(int), 0), cols - 1)
+        r = np.minimum(np.maximum(np.floor((points[:, 1] - self.origin[1]) / self.cell_size).astype(int), 0), rows - 1)
+        return r, c
 
     def cell_to_world(self, row, col) -> np.ndarray:
         """World (x, y) of cell centres; accepts scalars or arrays."""
@@ -66,13 +77,47 @@ class StaticMap:
 
     def line_is_free(self, a, b, radius: float) -> bool:
         """True if every point of segment a-b has clearance above ``radius``."""
+        return bool(self.lines_are_free(a, np.asarray(b, float)[None], radius)[0])
+
+    def lines_are_free(self, a, ends, radius: float) -> np.ndarray:
+        """:meth:`line_is_free` for the segments from ``a`` to each row of ``ends`` ``(K, 2)``.
+
+        Every segment is sampled at the same points, with the same arithmetic, as
+        :meth:`line_is_free` samples it alone, so the answers agree bit for bit.
+        """
         a = np.asarray(a, float)
-        b = np.asarray(b, float)
-        n = max(2, int(np.ceil(np.linalg.norm(b - a) / (0.5 * self.cell_size))) + 1)
-        t = np.linspace(0.0, 1.0, n)[:, None]
-        pts = a + t * (b - a)
+        d = np.asarray(ends, float).reshape(-1, 2) - a
+        if not len(d):
+            return np.zeros(0, dtype=bool)
+        step = 0.5 * self.cell_size
+        # The segment's length as np.linalg.norm computes it for one vector (sqrt of
+        # x.dot(x)), row by row: a vectorised sum of squares may round differently.
+        counts = [max(2, math.ceil(math.sqrt(v.dot(v)) / step) + 1) for v in d]
+        t = np.concatenate([_unit_samples(n) for n in counts])
+        pts = a + t[:, None] * np.repeat(d, counts, axis=0)
         rows, cols = self.world_to_cells(pts)
-        return bool(np.all(self.clearance[rows, cols] > radius))
+        ok = self.clearance[rows, cols] > radius
+        starts = np.zeros(len(counts), dtype=np.intp)
+        np.cumsum(counts[:-1], out=starts[1:])
+        return np.logical_and.reduceat(ok, starts)
+
+
+@functools.lru_cache(maxsize=1024)
+def _unit_samples(n: int) -> np.ndarray:
+    """``np.linspace(0, 1, n)``, computed once per n (read-only)."""
+    t = np.linspace(0.0, 1.0, n)
+    t.flags.writeable = False
+    return t
+
+
+@functools.lru_cache(maxsize=4)
+def _cell_centres(n: int, arena_half: float, cell_size: float):
+    """Cell-centre coordinates of an n x n map and their meshgrid, built once (read-only)."""
+    centres = -arena_half + (np.arange(n) + 0.5) * cell_size
+    gx, gy = np.meshgrid(centres, centres)
+    for a in (centres, gx, gy):
+        a.flags.writeable = False
+    return centres, gx, gy
 
 
 def build_static_map(boxes, cylinders, arena_half: float, cell_size: float) -> StaticMap:
@@ -86,25 +131,31 @@ def build_static_map(boxes, cylinders, arena_half: float, cell_size: float) -> S
     """
     n = int(round(2 * arena_half / cell_size))
     origin = (-arena_half, -arena_half)
-    centres = -arena_half + (np.arange(n) + 0.5) * cell_size
-    gx, gy = np.meshgrid(centres, centres)  # gx[i, j] = x of column j
+    centres, gx, gy = _cell_centres(n, float(arena_half), float(cell_size))  # gx[i, j] = x of column j
+    centre_list = centres.tolist()
     occ = np.zeros((n, n), dtype=bool)
 
-    def window(x, y, reach):
-        # Only the cells within an obstacle's bounding square can be inside it; the
-        # test per cell is the same as over the whole grid.
-        c0, c1 = np.searchsorted(centres, [x - reach - cell_size, x + reach + cell_size])
-        r0, r1 = np.searchsorted(centres, [y - reach - cell_size, y + reach + cell_size])
+    def window(x, y, reach_x, reach_y):
+        # Only the cells within an obstacle's bounding box (plus one cell, far more
+        # than any rounding in the per-cell test) can be inside it; the test per cell
+        # is the same as over the whole grid. bisect_left on the list is
+        # np.searchsorted (side "left") on the array, without its per-call cost.
+        c0 = bisect.bisect_left(centre_list, x - reach_x - cell_size)
+        c1 = bisect.bisect_left(centre_list, x + reach_x + cell_size)
+        r0 = bisect.bisect_left(centre_list, y - reach_y - cell_size)
+        r1 = bisect.bisect_left(centre_list, y + reach_y + cell_size)
         return slice(r0, r1), slice(c0, c1)
 
     for x, y, yaw, hx, hy in boxes:
         c, s = math.cos(yaw), math.sin(yaw)
-        w = window(x, y, math.hypot(hx, hy))
+        # The rotated box's axis-aligned half extents: for the long arena and passage
+        # walls far tighter than the bounding circle (10 m -> the whole grid).
+        w = window(x, y, abs(c) * hx + abs(s) * hy, abs(s) * hx + abs(c) * hy)
         dx, dy = gx[w] - x, gy[w] - y
         lx, ly = c * dx + s * dy, -s * dx + c * dy
         occ[w] |= (np.abs(lx) <= hx) & (np.abs(ly) <= hy)
     for x, y, r in cylinders:
-        w = window(x, y, r)
+        w = window(x, y, r, r)
         occ[w] |= (gx[w] - x) ** 2 + (gy[w] - y) ** 2 <= r * r
     # The arena edge itself is a wall: treat the outermost ring as occupied.
     occ[0, :] = occ[-1, :] = occ[:, 0] = occ[:, -1] = True
@@ -114,37 +165,47 @@ def build_static_map(boxes, cylinders, arena_half: float, cell_size: float) -> S
 
 
 @functools.lru_cache(maxsize=4)
-def _grid_edges(rows: int, cols: int, cell_size: float):
-    """Every 8-neighbour move of a rows x cols grid, ordered by (source cell, direction).
+def _grid_moves(rows: int, cols: int, cell_size: float):
+    """Destination cell and length of every 8-neighbour move slot of a rows x cols grid.
 
-    Returns (src, dst, corner_a, corner_b, weight): a diagonal move also needs both
-    orthogonal cells it passes (no corner cutting); for straight moves the corners
-    are the destination itself. Built once per grid shape.
+    Returns (dst, weight), flat arrays of rows * cols * 8 slots ordered by (source
+    cell, direction in ``_NEIGHBOURS`` order); slots that leave the grid hold
+    garbage and are never selected. Built once per grid shape (read-only).
     """
-    i, j = np.divmod(np.arange(rows * cols), cols)
-    src, dst, ca, cb, w = [], [], [], [], []
-    for di, dj in _NEIGHBOURS:
-        ti, tj = i + di, j + dj
-        ok = (ti >= 0) & (ti < rows) & (tj >= 0) & (tj < cols)
-        src.append(np.where(ok, i * cols + j, -1))
-        dst.append(np.where(ok, ti * cols + tj, 0))
-        ca.append(np.where(ok, ti * cols + j, 0) if di and dj else dst[-1])
-        cb.append(np.where(ok, i * cols + tj, 0) if di and dj else dst[-1])
-        w.append(np.full(rows * cols, cell_size * math.hypot(di, dj)))
-    # Stack direction-minor: edges of one source cell are contiguous, in _NEIGHBOURS order.
-    src, dst, ca, cb, w = (np.stack(a, axis=1).ravel() for a in (src, dst, ca, cb, w))
-    keep = src >= 0
-    return src[keep], dst[keep], ca[keep], cb[keep], w[keep]
+    cell = np.arange(rows * cols, dtype=np.int32).reshape(rows, cols)
+    dst = np.empty((rows, cols, len(_NEIGHBOURS)), dtype=np.int32)
+    for k, (di, dj) in enumerate(_NEIGHBOURS):
+        dst[:, :, k] = cell + (di * cols + dj)
+    step = np.array([cell_size * math.hypot(di, dj) for di, dj in _NEIGHBOURS])
+    weight = np.tile(step, rows * cols)
+    dst = dst.ravel()
+    dst.flags.writeable = weight.flags.writeable = False
+    return dst, weight
 
 
 def _grid_graph(free: np.ndarray, cell_size: float) -> csr_matrix:
+    # The 8-connected move graph over free cells. A diagonal move also needs both
+    # orthogonal cells it passes (no corner cutting). Edges are ordered by (source
+    # cell, _NEIGHBOURS direction) -- the order Dijkstra's tie-breaking sees, so it
+    # must not change. Each direction's moves come from shifted views of a padded
+    # grid (the border is blocked), not from per-edge gathers.
     rows, cols = free.shape
-    src, dst, ca, cb, w = _grid_edges(rows, cols, float(cell_size))
-    flat = free.ravel()
-    ok = flat[src] & flat[dst] & flat[ca] & flat[cb]
-    indptr = np.zeros(rows * cols + 1, dtype=np.int64)
-    np.cumsum(np.bincount(src[ok], minlength=rows * cols), out=indptr[1:])
-    return csr_matrix((w[ok], dst[ok], indptr), shape=(rows * cols, rows * cols))
+    pad = np.zeros((rows + 2, cols + 2), dtype=bool)
+    pad[1:-1, 1:-1] = free
+    ok = np.empty((rows, cols, len(_NEIGHBOURS)), dtype=bool)
+    counts = np.zeros((rows, cols), dtype=np.int32)
+    for k, (di, dj) in enumerate(_NEIGHBOURS):
+        move = free & pad[1 + di:1 + di + rows, 1 + dj:1 + dj + cols]
+        if di and dj:
+            move &= pad[1 + di:1 + di + rows, 1:1 + cols]
+            move &= pad[1:1 + rows, 1 + dj:1 + dj + cols]
+        ok[:, :, k] = move
+        counts += move
+    ok = ok.ravel()
+    dst, weight = _grid_moves(rows, cols, float(cell_size))
+    indptr = np.zeros(rows * cols + 1, dtype=np.int32)
+    np.cumsum(counts.ravel(), out=indptr[1:])
+    return csr_matrix((weight[ok], dst[ok], indptr), shape=(rows * cols, rows * cols))
 
 
 def distance_field(static_map: StaticMap, start_xy, radius: float):
@@ -192,12 +253,22 @@ def shortest_path(static_map: StaticMap, start_xy, goal_xy, radius: float, field
 def _string_pull(static_map: StaticMap, pts: np.ndarray, radius: float) -> np.ndarray:
     # Greedy forward shortcutting: from each anchor, extend while the straight
     # segment stays in free space. Each point is tested about once: O(n) checks.
+    # The checks from one anchor run in batches of growing size (lines_are_free);
+    # the first blocked one ends the extension, exactly as one check at a time
+    # would, and checks past it are discarded.
     out = [pts[0]]
     i, n = 0, len(pts)
     while i < n - 1:
         j = i + 1
-        while j + 1 < n and static_map.line_is_free(pts[i], pts[j + 1], radius):
-            j += 1
+        batch = 8
+        while j + 1 < n:
+            ends = pts[j + 1:j + 1 + batch]
+            free = static_map.lines_are_free(pts[i], ends, radius)
+            if not free.all():
+                j += int(np.argmin(free))  # first blocked end is pts[j + 1 + argmin]
+                break
+            j += len(ends)
+            batch *= 2
         out.append(pts[j])
         i = j
     return np.array(out)

@@ -16,6 +16,7 @@ import numpy as np
 
 from mjnav.errors import MjnavError
 from mjnav.sim.planning import StaticMap, build_static_map, distance_field, shortest_path_length
+from mjnav.sim.terrain import generate_terrain, terrain_height
 from mjnav.sim.tiers import TierSpec
 
 WALL_THICKNESS = 0.15
@@ -42,21 +43,35 @@ class MoverPath:
 
     def positions(self, times: np.ndarray) -> np.ndarray:
         """(len(times), 2) planar positions at the given times (s)."""
-        pts = self.waypoints
-        if self.kind != "shuttle":
-            pts = np.concatenate([pts, pts[:1]])
-        seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
-        cum = np.concatenate([[0.0], np.cumsum(seg)])
-        total = cum[-1]
-        s = self.phase + self.speed * np.asarray(times)
-        if self.kind == "shuttle":
-            s = np.mod(s, 2 * total)
-            s = np.where(s > total, 2 * total - s, s)
-        else:
-            s = np.mod(s, total)
-        x = np.interp(s, cum, pts[:, 0])
-        y = np.interp(s, cum, pts[:, 1])
-        return np.stack([x, y], axis=-1)
+        pts, seg = _polyline(self.kind, self.waypoints)
+        return _positions_along(self.kind, pts, seg, self.speed, self.phase, times)
+
+
+def _polyline(kind: str, waypoints: np.ndarray):
+    """A mover's traversed polyline (closed unless a shuttle) and its segment lengths."""
+    pts = waypoints if kind == "shuttle" else np.concatenate([waypoints, waypoints[:1]])
+    d = np.diff(pts, axis=0)
+    # np.linalg.norm(d, axis=1) computes exactly sqrt(dx * dx + dy * dy) for 2-vectors
+    # (squares, then one add): the same bits without its per-call overhead.
+    return pts, np.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1])
+
+
+def _positions_along(kind: str, pts: np.ndarray, seg: np.ndarray, speed: float, phase: float, times) -> np.ndarray:
+    # Constant-speed traversal of a polyline from _polyline (see MoverPath.positions).
+    cum = np.empty(len(seg) + 1)
+    cum[0] = 0.0
+    np.cumsum(seg, out=cum[1:])
+    total = cum[-1]
+    s = phase + speed * np.asarray(times)
+    if kind == "shuttle":
+        s = np.mod(s, 2 * total)
+        s = np.where(s > total, 2 * total - s, s)
+    else:
+        s = np.mod(s, total)
+    out = np.empty(s.shape + (2,))
+    out[..., 0] = np.interp(s, cum, pts[:, 0])
+    out[..., 1] = np.interp(s, cum, pts[:, 1])
+    return out
 
 
 @dataclass(frozen=True)
@@ -84,6 +99,8 @@ class World:
         """(n_samples, n_movers, 3) mocap positions at t = k * dt."""
         t = np.arange(n_samples) * dt
         out = np.zeros((n_samples, len(self.movers), 3))
+        # One mover at a time: its few thousand samples stay in cache (one call over
+        # all movers measured slower).
         for i, mover in enumerate(self.movers):
             xy = mover.positions(t)
             out[:, i, :2] = xy
@@ -103,39 +120,6 @@ class World:
         return h.hexdigest()
 
 
-def terrain_height(heights: np.ndarray, spec: TierSpec, xy) -> np.ndarray:
-    """Bilinear interpolation of a height grid spanning the arena."""
-    xy = np.asarray(xy, float)
-    n = heights.shape[0] - 1
-    u = np.clip((xy[..., 0] + spec.arena_half) / spec.arena_size * n, 0, n - 1e-9)
-    v = np.clip((xy[..., 1] + spec.arena_half) / spec.arena_size * n, 0, n - 1e-9)
-    j, i = np.floor(u).astype(int), np.floor(v).astype(int)
-    fu, fv = u - j, v - i
-    h00, h01 = heights[i, j], heights[i, j + 1]
-    h10, h11 = heights[i + 1, j], heights[i + 1, j + 1]
-    return (h00 * (1 - fu) + h01 * fu) * (1 - fv) + (h10 * (1 - fu) + h11 * fu) * fv
-
-
-def _terrain(spec: TierSpec, rng: np.random.Generator) -> np.ndarray:
-    n = int(round(spec.arena_size / spec.map_cell)) + 1
-    coords = np.linspace(-spec.arena_half, spec.arena_half, n)
-    gx, gy = np.meshgrid(coords, coords)
-    z = np.zeros((n, n))
-    for _ in range(spec.terrain_bumps):
-        cx, cy = rng.uniform(-spec.arena_half, spec.arena_half, 2)
-        sigma = rng.uniform(*spec.terrain_bump_scale)
-        sign = rng.choice([-1.0, 1.0])
-        z += sign * np.exp(-((gx - cx) ** 2 + (gy - cy) ** 2) / (2 * sigma ** 2))
-    # A long-wavelength roll on top of the hills.
-    kx, ky = rng.uniform(0.15, 0.4, 2)
-    px, py = rng.uniform(0, 2 * np.pi, 2)
-    z += 0.5 * np.sin(kx * gx + px) * np.sin(ky * gy + py)
-    span = z.max() - z.min()
-    if spec.terrain_amplitude == 0 or span == 0:
-        return np.zeros((n, n))
-    return (z - z.min()) / span * spec.terrain_amplitude
-
-
 def _rot_free(rng, spec, margin):
     return rng.uniform(-spec.arena_half + margin, spec.arena_half - margin, 2)
 
@@ -144,16 +128,27 @@ def _static_obstacles(spec: TierSpec, rng: np.random.Generator):
     """Static boxes/cylinders and passage walls, rejection-sampled apart."""
     # Everything placed so far, as skeleton points with a radius: a disc is one
     # point, a wall a row of points along its axis (so long thin walls pack closely).
-    placed: list[tuple[np.ndarray, float]] = []
+    # Kept as one array of points and one of their owners' radii, so a test is a
+    # single pairwise-distance pass.
+    placed_pts = np.empty((0, 2))
+    placed_r = np.empty(0)
     boxes, cylinders = [], []
 
+    def place(points, r):
+        nonlocal placed_pts, placed_r
+        placed_pts = np.concatenate([placed_pts, points])
+        placed_r = np.concatenate([placed_r, np.full(len(points), r)])
+
     def clear(points, r, gap):
+        # The same test as "for every placed item: min distance >= r + its radius +
+        # gap", pair by pair: an item's minimum is below its threshold exactly when
+        # one of its points is. Distances as np.linalg.norm computes them
+        # (sqrt(dx * dx + dy * dy)), thresholds summed in the same order.
         points = np.atleast_2d(points)
-        for other, other_r in placed:
-            d = np.min(np.linalg.norm(points[:, None, :] - other[None, :, :], axis=-1))
-            if d < r + other_r + gap:
-                return False
-        return True
+        dx = points[:, 0, None] - placed_pts[None, :, 0]
+        dy = points[:, 1, None] - placed_pts[None, :, 1]
+        d = np.sqrt(dx * dx + dy * dy)
+        return not np.any(d < (r + placed_r) + gap)
 
     # Passage walls first: they are long and hardest to fit.
     walls = []
@@ -186,7 +181,7 @@ def _static_obstacles(spec: TierSpec, rng: np.random.Generator):
                             continue
                         mid = centre + axis * (a + b) / 2
                         walls.append((mid[0], mid[1], yaw, (b - a) / 2, WALL_THICKNESS / 2))
-                placed.append((skeleton, span / 2 + WALL_THICKNESS))
+                place(skeleton, span / 2 + WALL_THICKNESS)
                 break
             else:
                 raise MjnavError(f"could not place {kind} walls for tier {spec.name!r}; reduce their count")
@@ -205,7 +200,7 @@ def _static_obstacles(spec: TierSpec, rng: np.random.Generator):
                 break
         else:
             raise MjnavError(f"could not place {spec.n_static} static obstacles for tier {spec.name!r}")
-        placed.append((np.array([[x, y]]), r))
+        place(np.array([[x, y]]), r)
         if i % 2 == 0:
             boxes.append((x, y, rng.uniform(0, np.pi), hx, hy))
         else:
@@ -220,28 +215,55 @@ def _arena_walls(spec: TierSpec):
             (h - t, 0.0, 0.0, t, h), (-h + t, 0.0, 0.0, t, h)]
 
 
+def _distances(pts: np.ndarray, centre) -> np.ndarray:
+    # np.linalg.norm(pts - centre, axis=1), bit for bit (squares, one add, sqrt),
+    # without the generic reduction over a length-2 axis.
+    dx = pts[:, 0] - centre[0]
+    dy = pts[:, 1] - centre[1]
+    return np.sqrt(dx * dx + dy * dy)
+
+
 def _pick_start_goal(spec, static_map, rng, debris_centres):
     radius = spec.robot.footprint_radius
     spawn_ok = static_map.clearance > SPAWN_CLEARANCE
+    # Spawn cells within 1.3 m of a debris patch are out. Only cells in a window
+    # around the patch can be that close (two cells of margin beyond 1.3 m), so
+    # distances are computed there only, with the same arithmetic as over every cell.
+    reach = math.ceil(1.3 / static_map.cell_size) + 2
+    n_rows, n_cols = static_map.shape
+    for c in debris_centres:
+        cr, cc = static_map.world_to_cell(c)
+        r0, c0 = max(cr - reach, 0), max(cc - reach, 0)
+        wr, wc = np.nonzero(spawn_ok[r0:min(cr + reach + 1, n_rows), c0:min(cc + reach + 1, n_cols)])
+        wr += r0
+        wc += c0
+        near = ~(_distances(static_map.cell_to_world(wr, wc), c) > 1.3)
+        spawn_ok[wr[near], wc[near]] = False
     rows, cols = np.nonzero(spawn_ok)
     pts = static_map.cell_to_world(rows, cols)
-    if debris_centres:
-        keep = np.ones(len(pts), bool)
-        for c in debris_centres:
-            keep &= np.linalg.norm(pts - c, axis=1) > 1.3
-        pts, rows, cols = pts[keep], rows[keep], cols[keep]
     if len(pts) == 0:
         raise MjnavError(f"tier {spec.name!r} leaves no free space for the start")
     for _attempt in range(100):
         start = pts[rng.integers(len(pts))]
         field = distance_field(static_map, start, radius)
         dist = field[0][rows, cols]
-        euclid = np.linalg.norm(pts - start, axis=1)
+        euclid = _distances(pts, start)
         ok = np.isfinite(dist) & (euclid >= spec.goal_distance[0]) & (euclid <= spec.goal_distance[1])
         if ok.any():
             goal = pts[np.flatnonzero(ok)[rng.integers(ok.sum())]]
             return start, goal, field
     raise MjnavError(f"no reachable goal {spec.goal_distance} m from any start in tier {spec.name!r}")
+
+
+def _unit_circle(n: int) -> np.ndarray:
+    a = np.linspace(0, 2 * np.pi, n + 1)[:-1]
+    out = np.stack([np.cos(a), np.sin(a)], axis=-1)
+    out.flags.writeable = False
+    return out
+
+
+_LOOP_CIRCLE = _unit_circle(32)
+"""Unit circle a loop mover's waypoints scale (32 points): the same for every loop."""
 
 
 def _movers(spec, static_map, rng, start, goal):
@@ -259,26 +281,27 @@ def _movers(spec, static_map, rng, start, goal):
                 waypoints = np.stack([centre - d, centre + d])
             elif kind == "loop":
                 r = rng.uniform(0.8, 2.0)
-                a = np.linspace(0, 2 * np.pi, 33)[:-1]
-                waypoints = centre + r * np.stack([np.cos(a), np.sin(a)], axis=-1)
+                waypoints = centre + r * _LOOP_CIRCLE
             else:
                 k = int(rng.integers(3, 5))
                 a = np.sort(rng.uniform(0, 2 * np.pi, k))
                 r = rng.uniform(1.0, 2.5, k)
                 waypoints = centre + r[:, None] * np.stack([np.cos(a), np.sin(a)], axis=-1)
-            mover = MoverPath(kind, waypoints, float(speed), float(radius), 0.0)
-            perimeter = float(np.sum(np.linalg.norm(np.diff(
-                np.concatenate([waypoints, waypoints[:1]]) if kind != "shuttle" else waypoints, axis=0), axis=1)))
-            mover = MoverPath(kind, waypoints, float(speed), float(radius), float(rng.uniform(0, perimeter)))
+            # One polyline serves the perimeter and the samples (MoverPath.positions
+            # would rebuild it): the same segment lengths either way.
+            pts, seg = _polyline(kind, waypoints)
+            perimeter = float(np.sum(seg))
+            phase = float(rng.uniform(0, perimeter))
             # The whole path must stay clear of walls and static obstacles.
-            samples = mover.positions(np.linspace(0, 2 * perimeter / speed, 400))
+            samples = _positions_along(kind, pts, seg, float(speed), phase, np.linspace(0, 2 * perimeter / speed, 400))
             r_, c_ = static_map.world_to_cells(samples)
-            if np.any(static_map.clearance[r_, c_] <= radius + 0.1):
+            if (static_map.clearance[r_, c_] <= radius + 0.1).any():
                 continue
-            p0 = samples[0]
-            if min(np.linalg.norm(p0 - start), np.linalg.norm(p0 - goal)) < MOVER_START_CLEARANCE + radius:
+            # Distances as np.linalg.norm computes them for one vector: sqrt(v.dot(v)).
+            to_start, to_goal = samples[0] - start, samples[0] - goal
+            if min(math.sqrt(to_start.dot(to_start)), math.sqrt(to_goal.dot(to_goal))) < MOVER_START_CLEARANCE + radius:
                 continue
-            movers.append(mover)
+            movers.append(MoverPath(kind, waypoints, float(speed), float(radius), phase))
             break
         else:
             raise MjnavError(f"could not place {spec.n_moving} moving obstacles for tier {spec.name!r}")
@@ -294,14 +317,15 @@ def _debris(spec, static_map, heights, rng):
         i, j = free[rng.integers(len(free))]
         centre = static_map.cell_to_world(i, j)
         centres.append(centre)
+        cx, cy = centre.tolist()
         radius = rng.uniform(0.6, 1.0)
         for _k in range(spec.rocks_per_patch):
             r = radius * math.sqrt(rng.uniform())
             a = rng.uniform(0, 2 * np.pi)
-            xy = centre + r * np.array([math.cos(a), math.sin(a)])
+            # Python floats: the same float64 products and sums as centre + r * [cos, sin].
             q = rng.normal(size=4)
-            q /= np.linalg.norm(q)
-            rocks.append([xy[0], xy[1], 0.0, *q])
+            q /= math.sqrt(q.dot(q))  # np.linalg.norm of a vector is sqrt(q.dot(q))
+            rocks.append([cx + r * math.cos(a), cy + r * math.sin(a), 0.0, *q])
     rocks = np.array(rocks, dtype=float).reshape(-1, 7)
     if len(rocks):
         rocks[:, 2] = terrain_height(heights, spec, rocks[:, :2])
@@ -313,7 +337,7 @@ def generate_world(spec: TierSpec, seed: int) -> World:
     if not isinstance(seed, (int, np.integer)) or isinstance(seed, bool) or seed < 0:
         raise MjnavError(f"world seed must be a non-negative integer, got {seed!r}")
     rng = np.random.default_rng(np.random.SeedSequence([int(seed), 0x6D6A6E6176]))
-    heights = _terrain(spec, rng)
+    heights = generate_terrain(spec, rng)
     static_boxes, walls, cylinders = _static_obstacles(spec, rng)
     all_boxes = static_boxes + walls
     static_map = build_static_map(all_boxes + _arena_walls(spec), cylinders, spec.arena_half, spec.map_cell)

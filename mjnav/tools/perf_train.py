@@ -155,7 +155,7 @@ def reset_milliseconds(tier: str, resets: int = 20, seed: int = 0) -> dict:
     return {"reset_ms": reset_ms, "world_generation_ms": (time.perf_counter() - start) / resets * 1e3}
 
 
-def run_train_perf(tier: str = "medium", frames: int = 4000, num_envs: int = 8, collect_frames: int = 2000,
+def run_train_perf(tier: str = "medium", frames: int = 16000, num_envs: int = 8, collect_frames: int = 2000,
                    seed: int = 0, progress: bool = False, **config: Any) -> dict:
     """Every training-speed figure of ``mjnav perf --train`` for one tier (see the module doc).
 

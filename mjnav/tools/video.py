@@ -20,30 +20,18 @@ import imageio_ffmpeg
 from tqdm import tqdm
 
 from mjnav.errors import MjnavError
-from mjnav.eval.rollout import run_episode
+from mjnav.eval.rollout import DEFAULT_AGENT_STEP_TIMEOUT_S, run_episode
+from mjnav.io import check_output_path, default_file_mode
 from mjnav.tools.scene import DEFAULT_HEIGHT, DEFAULT_WIDTH, EpisodeRenderer, check_frame_size, check_view
 
 HOLD_LAST_S = 1.0
 """The last frame is held this long so the outcome can be read."""
 
 
-def check_video_path(out_path) -> Path:
-    """Return ``out_path`` as a Path if an MP4 can be written there, else raise MjnavError."""
-    if not isinstance(out_path, (str, os.PathLike)) or not str(out_path):
-        raise MjnavError(f"video output path must be a file name ending in .mp4, got {out_path!r}")
-    path = Path(out_path).expanduser()
-    if path.suffix.lower() != ".mp4":
-        raise MjnavError(f"video output must be an .mp4 file, got {str(path)!r}")
-    if path.is_dir():
-        raise MjnavError(f"video output {str(path)!r} is a directory; give a file name ending in .mp4")
-    parent = path.parent
-    if not parent.exists():
-        raise MjnavError(f"cannot write {str(path)!r}: directory {str(parent)!r} does not exist")
-    if not parent.is_dir():
-        raise MjnavError(f"cannot write {str(path)!r}: {str(parent)!r} is not a directory")
-    if not os.access(parent, os.W_OK | os.X_OK):
-        raise MjnavError(f"cannot write {str(path)!r}: directory {str(parent)!r} is not writable")
-    return path
+def check_video_path(out_path, flag: str = "video output") -> Path:
+    """Return ``out_path`` as a Path if an MP4 can be written there, else raise MjnavError
+    (see :func:`mjnav.io.check_output_path`; ``flag`` names it in the message)."""
+    return check_output_path(out_path, flag, suffixes=("mp4",))
 
 
 class EpisodeVideo:
@@ -92,7 +80,7 @@ class EpisodeVideo:
         if self._renderer is None:
             self._open(env)
         frame = self._renderer.frame(timestep, self.agent_name)
-        self._writer.send(frame)
+        self._send(frame)
         self._last = frame
         self.frames += 1
         self._outcome, self._steps = env.task.outcome, env.task.step_count
@@ -114,10 +102,17 @@ class EpisodeVideo:
         try:
             held = int(round(HOLD_LAST_S * self.fps))
             for _ in range(held):
-                self._writer.send(self._last)
-            self._writer.close()
-            self._writer = None
-            os.replace(self._tmp, self.path)
+                self._send(self._last)
+            try:
+                self._writer.close()
+                self._writer = None
+                try:
+                    os.chmod(self._tmp, default_file_mode())  # mkstemp made it 0600
+                except OSError:  # a file system without Unix permissions
+                    pass
+                os.replace(self._tmp, self.path)
+            except (OSError, RuntimeError) as e:
+                raise self._write_error(e) from None
             self._tmp = None
         finally:
             self._cleanup()
@@ -129,6 +124,17 @@ class EpisodeVideo:
             "outcome": self._outcome, "steps": self._steps, "seconds": elapsed,
             "render_fps": self.frames / elapsed if elapsed > 0 else float("nan"), "backend": self._backend}
         return self._summary
+
+    def _send(self, frame) -> None:
+        try:
+            self._writer.send(frame)
+        except (OSError, RuntimeError) as e:  # ffmpeg exited: a full disk, or it was killed
+            raise self._write_error(e) from None
+
+    def _write_error(self, error: BaseException) -> MjnavError:
+        reason = (getattr(error, "strerror", None) or str(error).strip().split("\n")[0]
+                  or type(error).__name__)
+        return MjnavError(f"cannot write video {str(self.path)!r}: {reason}")
 
     def abort(self) -> None:
         """Drop the partial file and free the renderer."""
@@ -183,17 +189,19 @@ class EpisodeVideo:
 
 def record_episode_video(env, policy: Callable, out_path, view: str = "both", width: int = DEFAULT_WIDTH,
                          height: int = DEFAULT_HEIGHT, fps: Optional[float] = None, agent_name: str = "policy",
-                         progress: bool = True) -> dict:
+                         progress: bool = True,
+                         step_timeout: Optional[float] = DEFAULT_AGENT_STEP_TIMEOUT_S) -> dict:
     """Run one episode of ``policy`` in ``env`` (through ``run_episode``) and write it as an MP4.
 
     ``width`` and ``height`` are the size of one view; ``view="both"`` gives frames
     ``2 * width`` wide. Returns :meth:`EpisodeVideo.close`'s summary plus ``record``,
     the episode's ``EpisodeRecord`` as a dict. Raises MjnavError for a bad output
-    path, view or size, or when no offscreen GL backend is available.
+    path, view or size, when no offscreen GL backend is available, or when the agent
+    fails or takes longer than ``step_timeout`` seconds on one step (see ``run_episode``).
     """
     video = EpisodeVideo(out_path, view, width, height, fps, agent_name, progress)
     with video:
-        record = run_episode(env, policy, agent_name, on_step=video.on_step)
+        record = run_episode(env, policy, agent_name, on_step=video.on_step, step_timeout=step_timeout)
     summary = video.close()
     summary["record"] = record.to_dict()
     return summary

@@ -50,6 +50,10 @@ def train(cfg: DQNConfig | None = None, out_dir: "str | Path | None" = None, res
         that ``resume`` can continue it.
     """
     run_dir, cfg, ckpt = open_run(cfg, out_dir, resume, episodes)
+    if ckpt is not None and int(ckpt["counters"]["episodes"]) >= cfg.episodes:
+        if progress:
+            print(f"dqn: {run_dir} already has its {cfg.episodes} episodes; nothing to train")
+        return run_dir  # a finished run is left as it is (its summary describes its last training call)
     torch.set_num_threads(1)  # the machine is small and shared; one thread is fastest here
     (run_dir / "checkpoint").mkdir(parents=True, exist_ok=True)
     _write_json(run_dir / "config.json", cfg.to_dict())
