@@ -33,7 +33,7 @@ from mjnav.errors import MjnavError
 from mjnav.eval import bench as bench_module
 from mjnav.eval.rollout import action_from_tensordict, run_episode
 from mjnav.io import check_output_path, default_file_mode, write_bytes_atomic, write_json_atomic
-from mjnav.sim import tiers, world
+from mjnav.sim import spec_checks, tiers, world
 from mjnav.tools.video import record_episode_video
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -481,7 +481,7 @@ def test_bad_spec_fails_before_mujoco_builds_anything(monkeypatch):
 def test_published_tiers_are_valid_and_obstacle_height_matches_the_world():
     for spec in tiers.TIERS.values():
         assert spec.validate() is spec
-    assert tiers.OBSTACLE_TOP == 2 * world.OBSTACLE_HALF_HEIGHT
+    assert spec_checks.OBSTACLE_TOP == 2 * world.OBSTACLE_HALF_HEIGHT
 
 
 def test_perf_with_too_many_beams_fails_fast(capsys, monkeypatch):
