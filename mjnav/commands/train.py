@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import math
 import sys
 import typing
 
@@ -50,11 +51,11 @@ def add_parser(subparsers) -> None:
         description="Train an agent. DQN flags default to the paper's Table 1; "
                     "see each flag's help for its source.")
     p.add_argument("--agent", default="dqn", help=f"agent to train: {', '.join(AGENTS)} (default dqn)")
-    p.add_argument("--tier", default="medium",
+    p.add_argument("--tier", default=None,
                    help=f"training tier: {', '.join(TIER_CHOICES)} (all: qlearning only, one table over "
                         "the three tiers; default medium)")
     p.add_argument("--episodes", type=int, default=None, help="training episodes (default 2000, paper Table 1)")
-    p.add_argument("--seed", type=int, default=0, help="training seed (default 0)")
+    p.add_argument("--seed", type=int, default=None, help="training seed (default 0)")
     p.add_argument("--out", default=None, help="run directory (default runs/<agent>-<tier>-seed<seed>)")
     p.add_argument("--resume", default=None, metavar="DIR",
                    help="continue the run in DIR from its last checkpoint (dqn)")
@@ -102,6 +103,12 @@ def run(args: argparse.Namespace) -> int:
     """Dispatch to the chosen agent's trainer."""
     if args.agent not in AGENTS:
         raise MjnavError(f"unknown agent {args.agent!r}; trainable agents: {', '.join(AGENTS)}")
+    if args.time_limit is not None and not (math.isfinite(args.time_limit) and args.time_limit > 0):
+        raise MjnavError(f"--time-limit must be a positive number of seconds, got {args.time_limit}")
+    if args.resume is not None:
+        _check_resume_flags(args)
+    args.tier = "medium" if args.tier is None else args.tier
+    args.seed = 0 if args.seed is None else args.seed
     if args.tier not in TIER_CHOICES:
         raise MjnavError(f"unknown tier {args.tier!r}; valid tiers: {', '.join(TIER_CHOICES)}")
     check_seed(args.seed, "--seed")
@@ -132,6 +139,17 @@ def run(args: argparse.Namespace) -> int:
                          "(multi-tier DQN training is a later issue)")
     run_dir = train_dqn(_dqn_config(args), out_dir=args.out, progress=progress, time_limit_s=args.time_limit)
     return _maybe_publish(args, run_dir)
+
+
+def _check_resume_flags(args) -> None:
+    """A resumed run keeps its own agent, tier and seed: refuse flags that contradict them."""
+    if args.agent != "dqn":
+        raise MjnavError("--resume continues a DQN run; drop --agent or pass --agent dqn")
+    stored = load_checkpoint(f"{args.resume}/checkpoint/last.pt")["config"]
+    for flag, given in (("tier", args.tier), ("seed", args.seed)):
+        if given is not None and given != stored[flag]:
+            raise MjnavError(f"--resume {args.resume}: the run trains {flag} {stored[flag]!r}, not {given!r}; "
+                             f"drop --{flag}")
 
 
 def _maybe_publish(args, run_dir) -> int:

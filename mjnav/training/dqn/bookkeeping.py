@@ -65,6 +65,7 @@ class EpisodeCounter:
                 self.returns[i] = 0.0
                 self.lengths[i] = 0
                 eval_due |= k % cfg.eval_every == 0 or k == cfg.episodes
-                ckpt_due |= k % cfg.checkpoint_every == 0 or k == cfg.episodes
+                # The first episode is checkpointed too: a run killed early can still resume.
+                ckpt_due |= k % cfg.checkpoint_every == 0 or k == cfg.episodes or k == 1
                 bar.update(1)
         return eval_due, ckpt_due

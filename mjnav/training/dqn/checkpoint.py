@@ -161,4 +161,9 @@ def open_run(cfg: "DQNConfig | None", out_dir, resume, episodes: "int | None") -
     if (run_dir / "checkpoint" / "last.pt").exists():
         raise MjnavError(f"{run_dir} already holds a run; pass --resume {run_dir} to continue it "
                          "or choose another --out")
+    leftovers = [name for name in ("config.json", "log", "summary.json") if (run_dir / name).exists()]
+    if leftovers:
+        # A run that stopped before its first checkpoint: appending to its logs would mix two runs.
+        raise MjnavError(f"{run_dir} holds files of a run that has no checkpoint ({', '.join(leftovers)}); "
+                         "remove them or choose another --out")
     return run_dir, cfg, None

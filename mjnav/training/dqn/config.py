@@ -6,12 +6,15 @@ from __future__ import annotations
 import ast
 import dataclasses
 import inspect
+import math
 from dataclasses import dataclass
 
 from mjnav.errors import MjnavError
 from mjnav.sim.tiers import TIERS
 
 
+MAX_UTD_RATIO = 64
+"""Most gradient updates per collected frame a run may ask for."""
 COLLECTORS = ("async", "sync")
 """Collection modes: see ``DQNConfig.collector``."""
 
@@ -80,6 +83,12 @@ class DQNConfig:
         for name in ("eval_episodes", "learning_starts"):
             if getattr(self, name) < 0:
                 raise MjnavError(f"{name} must be >= 0, got {getattr(self, name)}")
+        for name in ("lr", "gamma", "eps_init", "eps_end", "eps_decay", "utd_ratio"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+                raise MjnavError(f"{name} must be a finite number, got {value!r}")
+        if self.utd_ratio > MAX_UTD_RATIO:
+            raise MjnavError(f"utd_ratio must be at most {MAX_UTD_RATIO} updates per frame, got {self.utd_ratio}")
         if not (self.lr > 0 and 0 < self.gamma <= 1 and 0 < self.eps_decay <= 1 and self.utd_ratio >= 0):
             raise MjnavError("need lr > 0, 0 < gamma <= 1, 0 < eps_decay <= 1, utd_ratio >= 0")
         if not 0 <= self.eps_end <= self.eps_init <= 1:

@@ -1,0 +1,80 @@
+"""Training's side of "nothing crashes, hangs, lies or loses work" (issue 14)."""
+
+from __future__ import annotations
+
+import pytest
+
+from mjnav.cli import main
+from mjnav.training.dqn import DQNConfig, load_checkpoint, read_scalar_log, train
+
+TINY = dict(tier="low", max_steps=10, num_envs=2, frames_per_batch=4, batch_size=4, learning_starts=0,
+            checkpoint_every=50, eval_episodes=0, collector="sync", compile=False, seed=1)
+FLAGS = ["--agent", "dqn", "--tier", "low", "--episodes", "2", "--max-steps", "10", "--num-envs", "2",
+         "--frames-per-batch", "4", "--eval-episodes", "0", "--collector", "sync", "--compile", "false",
+         "--no-progress"]
+
+
+def _one_line_error(capsys) -> str:
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("mjnav train: error:") and "\n" not in err and "Traceback" not in err, err
+    return err
+
+
+@pytest.mark.parametrize("flag,value", [("--lr", "inf"), ("--lr", "nan"), ("--utd-ratio", "inf"),
+                                        ("--utd-ratio", "1000"), ("--gamma", "nan"), ("--eps-decay", "inf")])
+def test_non_finite_or_absurd_training_numbers_are_refused(tmp_path, capsys, flag, value):
+    assert main(["train", *FLAGS, "--out", str(tmp_path / "run"), flag, value]) == 2
+    assert flag.lstrip("-").replace("-", "_") in _one_line_error(capsys)
+    assert not (tmp_path / "run").exists()
+
+
+@pytest.mark.parametrize("value", ["-1", "0", "inf", "nan"])
+def test_time_limit_must_be_positive_and_finite(tmp_path, capsys, value):
+    assert main(["train", *FLAGS, "--out", str(tmp_path / "run"), "--time-limit", value]) == 2
+    assert "--time-limit" in _one_line_error(capsys)
+
+
+def test_first_episode_is_checkpointed_even_with_a_long_interval(tmp_path, monkeypatch):
+    """A run killed after its first episode can resume (checkpoint_every is 50 here)."""
+    from mjnav.training.dqn import loop
+
+    saved_at = []
+    real_save = loop.save_atomic
+
+    def recording_save(obj, path):
+        if path.name == "last.pt":
+            saved_at.append(obj["counters"]["episodes"])
+        return real_save(obj, path)
+
+    monkeypatch.setattr(loop, "save_atomic", recording_save)
+    run = train(DQNConfig(episodes=4, **TINY), out_dir=tmp_path / "run", progress=False)
+    assert saved_at[0] >= 1 and saved_at[0] < 4 and saved_at[-1] == 4
+    assert [s for s, _ in read_scalar_log(run, "return")] == [1, 2, 3, 4]
+
+
+def test_out_on_a_run_without_checkpoint_is_refused_not_appended(tmp_path, capsys):
+    run = tmp_path / "run"
+    (run / "log" / "dqn" / "scalars").mkdir(parents=True)
+    (run / "log" / "dqn" / "scalars" / "return.csv").write_text("1,-10.0\n")
+    assert main(["train", *FLAGS, "--out", str(run)]) == 2
+    assert "no checkpoint" in _one_line_error(capsys)
+    assert (run / "log" / "dqn" / "scalars" / "return.csv").read_text() == "1,-10.0\n"
+
+
+@pytest.mark.parametrize("flag,value", [("--tier", "high"), ("--seed", "9")])
+def test_resume_refuses_a_contradicting_tier_or_seed(tmp_path, capsys, flag, value):
+    run = train(DQNConfig(episodes=1, **TINY), out_dir=tmp_path / "run", progress=False)
+    assert main(["train", "--resume", str(run), flag, value, "--no-progress"]) == 2
+    assert flag.lstrip("-") in _one_line_error(capsys)
+
+
+def test_resume_accepts_the_runs_own_tier(tmp_path):
+    run = train(DQNConfig(episodes=1, **TINY), out_dir=tmp_path / "run", progress=False)
+    assert main(["train", "--resume", str(run), "--tier", "low", "--episodes", "2", "--no-progress"]) == 0
+    assert [s for s, _ in read_scalar_log(run, "return")] == [1, 2]
+
+
+def test_resume_with_the_qlearning_agent_is_refused(tmp_path, capsys):
+    run = train(DQNConfig(episodes=1, **TINY), out_dir=tmp_path / "run", progress=False)
+    assert main(["train", "--agent", "qlearning", "--resume", str(run)]) == 2
+    assert "DQN run" in _one_line_error(capsys)
