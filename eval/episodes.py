@@ -26,7 +26,7 @@ from mjnav import __version__
 from mjnav.errors import MjnavError
 from mjnav.io import write_bytes_atomic
 from mjnav.seeds import BENCHMARK_SEED_BASE, VALIDATION_SEED_BASE
-from mjnav.sim.tiers import TIERS, TierSpec, get_tier
+from mjnav.sim.tiers import TierSpec, get_tier
 from mjnav.sim.world import generate_world
 
 EPISODES_DIR = pathlib.Path(__file__).resolve().parent / "episode_sets"

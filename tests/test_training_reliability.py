@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from mjnav.cli import main
-from mjnav.training.dqn import DQNConfig, load_checkpoint, read_scalar_log, train
+from mjnav.training.dqn import DQNConfig, read_scalar_log, train
 
 TINY = dict(tier="low", max_steps=10, num_envs=2, frames_per_batch=4, batch_size=4, learning_starts=0,
             checkpoint_every=50, eval_episodes=0, collector="sync", compile=False, seed=1)
