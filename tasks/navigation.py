@@ -33,7 +33,8 @@ from mjnav.errors import MjnavError
 from mjnav.sim.lidar import ScanProcessor
 from mjnav.sim.robot import DiffDriveRobot, twist_to_wheel_speeds
 from mjnav.seeds import TRAIN_SEED_LIMIT
-from mjnav.tasks.spaces import ACTION_NAMES, LEFT, N_ACTIONS, REWARD_TERMS, RIGHT, STATE_SIZE
+from mjnav.tasks.spaces import (ACTION_NAMES, LEFT, N_ACTIONS, REWARD_TERMS, RIGHT, STATE_GOAL_DISTANCE,
+                                STATE_SECTORS, STATE_SIZE)
 from mjnav.sim.tiers import TierSpec
 from mjnav.sim.world import World, generate_world
 
@@ -368,9 +369,9 @@ class Navigate(composer.Task):
         bearing = math.atan2(dy, dx) - yaw
         heading_error = math.atan2(math.sin(bearing), math.cos(bearing))
         state = np.empty(STATE_SIZE, np.float32)
-        state[:8] = self._scan_processor.sector_minima(scan)
-        state[:8] /= spec.lidar.max_range
-        state[8:] = (min(self._goal_distance / self._diagonal, 1.0), heading_error / math.pi,
+        state[STATE_SECTORS] = self._scan_processor.sector_minima(scan)
+        state[STATE_SECTORS] /= spec.lidar.max_range
+        state[STATE_GOAL_DISTANCE:] = (min(self._goal_distance / self._diagonal, 1.0), heading_error / math.pi,
                      max(-1.0, min(1.0, forward_speed / spec.robot.max_linear_speed)),
                      max(-1.0, min(1.0, yaw_rate / spec.robot.max_angular_speed)))
         self._obs = {"state": state, "lidar": scan, "pose": np.array([x, y, yaw]), "goal": self._goal}

@@ -54,7 +54,7 @@ class Learner:
         self.optimizer = optimizer
         self.buffer = buffer
         self.batch_size = batch_size
-        self._compiled = not compile
+        self._warm = not compile  # True once the compiling first call is done
         if compile:
             with _no_internal_deprecations():
                 self._loss_value = torch.compile(self._eager_loss_value)
@@ -74,11 +74,11 @@ class Learner:
 
     def update(self) -> torch.Tensor:
         """One update on a fresh mini-batch; returns the loss (detached)."""
-        if self._compiled:
+        if self._warm:
             return self._update()
         with _no_internal_deprecations():  # the first call compiles
             loss = self._update()
-        self._compiled = True
+        self._warm = True
         return loss
 
     def _update(self) -> torch.Tensor:
