@@ -1,12 +1,21 @@
-"""Versioned held-out episode sets and the validation seeds used while training.
+"""Versioned episode sets: the held-out benchmark sets and the validation sets.
 
-A held-out set ``eval/episode_sets/<tier>-<version>.json`` lists, for each evaluation
-episode, its world seed and the :meth:`World.fingerprint` of the world that seed
-generates (terrain, obstacles, mover paths, start, goal). Episode i takes the
-i-th seed counting up from :data:`mjnav.seeds.BENCHMARK_SEED_BASE` whose world
-generates (a seed whose obstacles cannot be placed is skipped, and the file
-records the seeds actually used). Training draws seeds below
-:data:`mjnav.seeds.TRAIN_SEED_LIMIT` and never meets these.
+Two splits, each a file per tier and version:
+
+* ``test`` (the held-out benchmark), ``eval/episode_sets/<tier>-<version>.json``,
+  100 episodes from :data:`mjnav.seeds.BENCHMARK_SEED_BASE`; only ``mjnav bench``
+  reads it.
+* ``validation``, ``eval/episode_sets/<tier>-<version>.validation.json``, 50
+  episodes from :data:`mjnav.seeds.VALIDATION_SEED_BASE`; training validates and
+  selects checkpoints on it, never on the held-out set.
+
+A set lists, for each evaluation episode, its world seed and the
+:meth:`World.fingerprint` of the world that seed generates (terrain, obstacles,
+mover paths, start, goal). Episode i takes the i-th seed counting up from its
+split's seed base whose world generates (a seed whose obstacles cannot be placed
+is skipped, and the file records the seeds actually used). Training draws seeds below
+:data:`mjnav.seeds.TRAIN_SEED_LIMIT` and never meets either split; the two splits'
+seed ranges are disjoint.
 
 Loading a set regenerates every world and compares fingerprints. A mismatch means
 the code now builds different worlds for the same tier version: the benchmark
@@ -33,6 +42,9 @@ EPISODES_DIR = pathlib.Path(__file__).resolve().parent / "episode_sets"
 """Where the published sets live."""
 DEFAULT_EPISODES = 100
 """Episodes per held-out set (issue: 'default 100')."""
+SPLITS = {"test": (BENCHMARK_SEED_BASE, DEFAULT_EPISODES, ""),
+          "validation": (VALIDATION_SEED_BASE, 50, ".validation")}
+"""Split name -> (seed base, default episodes, file-name suffix)."""
 MAX_SEED_SKIPS = 1000
 """Give up after this many seeds in a row fail to generate a world."""
 
@@ -45,18 +57,19 @@ class EpisodeSet:
     version: str
     seeds: tuple[int, ...]
     fingerprints: tuple[str, ...]
+    split: str = "test"
 
     @property
     def id(self) -> str:
-        """Versioned id, e.g. ``high-v1``."""
-        return f"{self.tier}-{self.version}"
+        """Versioned id, e.g. ``high-v1`` (a validation set: ``high-v1.validation``)."""
+        return f"{self.tier}-{self.version}{SPLITS[self.split][2]}"
 
     def __len__(self) -> int:
         return len(self.seeds)
 
     def prefix(self, n: int) -> "EpisodeSet":
         """The first ``n`` episodes."""
-        return EpisodeSet(self.tier, self.version, self.seeds[:n], self.fingerprints[:n])
+        return EpisodeSet(self.tier, self.version, self.seeds[:n], self.fingerprints[:n], self.split)
 
 
 def _spec(tier: "str | TierSpec") -> TierSpec:
@@ -86,7 +99,8 @@ def generatable_seeds(tier: "str | TierSpec", base: int, n: int):
 
 
 def validation_seeds(tier: str, n: int = 10) -> list[int]:
-    """World seeds of the validation set for evaluation while training.
+    """The first ``n`` world seeds of the validation split, generated (not read from
+    the published file; tests use them to get worlds no benchmark run scores).
 
     Counted up from :data:`mjnav.seeds.VALIDATION_SEED_BASE`, skipping seeds whose
     world does not generate; disjoint from training and from the held-out sets.
@@ -94,29 +108,39 @@ def validation_seeds(tier: str, n: int = 10) -> list[int]:
     return [seed for seed, _world in generatable_seeds(tier, VALIDATION_SEED_BASE, n)]
 
 
-def set_path(tier: str, version: str | None = None, directory=EPISODES_DIR) -> pathlib.Path:
-    """File of the held-out set of ``tier`` at ``version`` (default: the tier's current one)."""
+def _check_split(split: str) -> None:
+    if split not in SPLITS:
+        raise MjnavError(f"unknown episode split {split!r}; valid: {', '.join(SPLITS)}")
+
+
+def set_path(tier: str, version: str | None = None, directory=EPISODES_DIR, split: str = "test") -> pathlib.Path:
+    """File of the ``split`` set of ``tier`` at ``version`` (default: the tier's current one)."""
+    _check_split(split)
     version = version or get_tier(tier).version
-    return pathlib.Path(directory) / f"{tier}-{version}.json"
+    return pathlib.Path(directory) / f"{tier}-{version}{SPLITS[split][2]}.json"
 
 
-def write_episode_set(tier: str, n: int = DEFAULT_EPISODES, directory=EPISODES_DIR,
-                      overwrite: bool = False) -> pathlib.Path:
-    """Generate and write the held-out set of ``tier`` at its current version.
+def write_episode_set(tier: str, n: int | None = None, directory=EPISODES_DIR,
+                      overwrite: bool = False, split: str = "test") -> pathlib.Path:
+    """Generate and write the ``split`` set of ``tier`` at its current version
+    (``n`` episodes, default the split's size).
 
     Refuses to replace an existing file unless ``overwrite``: a published set is
     never changed in place.
     """
+    _check_split(split)
+    base, default_n, _suffix = SPLITS[split]
     spec = get_tier(tier)
-    path = set_path(tier, spec.version, directory)
+    path = set_path(tier, spec.version, directory, split)
     if path.exists() and not overwrite:
         raise MjnavError(f"{path} exists: a published set is not rewritten; bump the tier version "
                          f"in mjnav/sim/tiers.py to publish a new one")
-    pairs = generatable_seeds(spec, BENCHMARK_SEED_BASE, n)
+    pairs = generatable_seeds(spec, base, default_n if n is None else n)
     doc = {
         "tier": spec.name,
         "version": spec.version,
-        "seed_base": BENCHMARK_SEED_BASE,
+        **({} if split == "test" else {"split": split}),
+        "seed_base": base,
         "mjnav_version": __version__,
         "episodes": [{"index": i, "world_seed": seed, "fingerprint": world.fingerprint(),
                       "shortest_path_length": round(world.shortest_path_length, 4)}
@@ -126,8 +150,8 @@ def write_episode_set(tier: str, n: int = DEFAULT_EPISODES, directory=EPISODES_D
 
 
 def load_episode_set(tier: "str | TierSpec", n: int | None = None, verify: bool = True,
-                     directory=EPISODES_DIR) -> EpisodeSet:
-    """Read the held-out set of a tier (its first ``n`` episodes) and check it.
+                     directory=EPISODES_DIR, split: str = "test") -> EpisodeSet:
+    """Read the ``split`` set of a tier (its first ``n`` episodes) and check it.
 
     Args:
       tier: tier name, or a spec (its name and version pick the file; its numbers
@@ -140,20 +164,23 @@ def load_episode_set(tier: "str | TierSpec", n: int | None = None, verify: bool 
     no longer matches its fingerprint (the benchmark changed).
     """
     spec = _spec(tier)
-    path = set_path(spec.name, spec.version, directory)
+    path = set_path(spec.name, spec.version, directory, split)
+    what = "held-out" if split == "test" else split
     if not path.is_file():
-        raise MjnavError(f"no held-out episode set for {spec.id} ({path}); write it with "
-                         f"`mjnav episodes --tier {spec.name}`")
+        raise MjnavError(f"no {what} episode set for {spec.id} ({path}); write it with "
+                         f"`mjnav episodes --tier {spec.name} --split {split}`")
     doc = json.loads(path.read_text())
-    if doc.get("tier") != spec.name or doc.get("version") != spec.version:
-        raise MjnavError(f"{path} holds {doc.get('tier')}-{doc.get('version')}, not {spec.id}")
+    if (doc.get("tier") != spec.name or doc.get("version") != spec.version
+            or doc.get("split", "test") != split):
+        raise MjnavError(f"{path} holds {doc.get('tier')}-{doc.get('version')} "
+                         f"({doc.get('split', 'test')}), not {spec.id} ({split})")
     episodes = doc["episodes"]
     if n is None:
         n = len(episodes)
     if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= len(episodes):
         raise MjnavError(f"episode count must be an integer in 1..{len(episodes)} for {spec.id}, got {n!r}")
     episode_set = EpisodeSet(spec.name, spec.version, tuple(int(e["world_seed"]) for e in episodes[:n]),
-                             tuple(str(e["fingerprint"]) for e in episodes[:n]))
+                             tuple(str(e["fingerprint"]) for e in episodes[:n]), split)
     if verify:
         for seed, expected in zip(episode_set.seeds, episode_set.fingerprints):
             try:

@@ -11,7 +11,7 @@ import os
 from pathlib import Path
 
 from mjnav.errors import MjnavError
-from mjnav.eval.episodes import DEFAULT_EPISODES, EPISODES_DIR, load_episode_set, write_episode_set
+from mjnav.eval.episodes import EPISODES_DIR, SPLITS, load_episode_set, write_episode_set
 from mjnav.sim.tiers import TIERS
 
 TIER_CHOICES = (*TIERS, "all")
@@ -20,13 +20,15 @@ TIER_CHOICES = (*TIERS, "all")
 def add_parser(subparsers) -> None:
     """Register ``mjnav episodes``."""
     p = subparsers.add_parser(
-        "episodes", help="write or check the held-out episode sets",
-        description="Write the held-out episode set of a tier at its current version "
-                    "(eval/episode_sets/<tier>-<version>.json), or check that the published sets "
-                    "still regenerate the same worlds (--check).")
+        "episodes", help="write or check the held-out and validation episode sets",
+        description="Write the held-out (--split test, eval/episode_sets/<tier>-<version>.json) or "
+                    "validation (--split validation, <tier>-<version>.validation.json) episode set of a tier "
+                    "at its current version, or check that the published sets still regenerate the same "
+                    "worlds (--check).")
     p.add_argument("--tier", default="all", help=f"{', '.join(TIER_CHOICES)} (default all)")
-    p.add_argument("--episodes", type=int, default=DEFAULT_EPISODES,
-                   help=f"episodes per set when writing (default {DEFAULT_EPISODES})")
+    p.add_argument("--split", default="test", help=f"{', '.join(SPLITS)} (default test: the held-out set)")
+    p.add_argument("--episodes", type=int, default=None,
+                   help="episodes per set when writing (default: 100 for test, 50 for validation)")
     p.add_argument("--check", action="store_true",
                    help="regenerate every world of the published sets and compare fingerprints")
     p.add_argument("--dir", default=EPISODES_DIR, metavar="DIR",
@@ -39,6 +41,8 @@ def run(args) -> int:
     """Write (or check) the sets of the chosen tiers."""
     if args.tier not in TIER_CHOICES:
         raise MjnavError(f"unknown tier {args.tier!r}; valid: {', '.join(TIER_CHOICES)}")
+    if args.split not in SPLITS:
+        raise MjnavError(f"unknown --split {args.split!r}; valid: {', '.join(SPLITS)}")
     tiers = list(TIERS) if args.tier == "all" else [args.tier]
     if not args.check:  # before any world is generated; a missing --dir is created
         directory = Path(args.dir).expanduser()
@@ -48,8 +52,9 @@ def run(args) -> int:
             raise MjnavError(f"--dir {str(directory)!r} is not writable")
     for tier in tiers:
         if args.check:
-            episode_set = load_episode_set(tier, verify=True, directory=args.dir)
+            episode_set = load_episode_set(tier, verify=True, directory=args.dir, split=args.split)
             print(f"{episode_set.id}: {len(episode_set)} episodes regenerate their published worlds")
         else:
-            print(write_episode_set(tier, args.episodes, directory=args.dir, overwrite=args.overwrite))
+            print(write_episode_set(tier, args.episodes, directory=args.dir, overwrite=args.overwrite,
+                                    split=args.split))
     return 0
