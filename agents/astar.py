@@ -108,21 +108,7 @@ class AStarAgent(DiscretePolicy):
         return None
 
     def _map_with_hits(self, hits: np.ndarray) -> StaticMap:
-        m = self._static_map
-        occ = m.occupancy.copy()
-        stamp = self.config.obstacle_stamp
-        cells = int(math.ceil(stamp / m.cell_size))
-        offs = np.arange(-cells, cells + 1)
-        di, dj = np.meshgrid(offs, offs, indexing="ij")
-        disc = (di ** 2 + dj ** 2) * m.cell_size ** 2 <= stamp ** 2
-        di, dj = di[disc], dj[disc]
-        for x, y in hits:
-            r, c = m.world_to_cell((x, y))
-            rr = np.clip(r + di, 0, m.shape[0] - 1)
-            cc = np.clip(c + dj, 0, m.shape[1] - 1)
-            occ[rr, cc] = True
-        clearance = (ndimage.distance_transform_edt(~occ) * m.cell_size).astype(np.float32)
-        return StaticMap(occupancy=occ, clearance=clearance, cell_size=m.cell_size, origin=m.origin)
+        return map_with_discs(self._static_map, hits, self.config.obstacle_stamp)
 
     # ---- acting ----------------------------------------------------------------
     def act(self, state, lidar, pose, goal) -> int:
@@ -156,6 +142,11 @@ class AStarAgent(DiscretePolicy):
                 self._turning = False
                 return FORWARD
 
+        return self._follow_path(xy, pose)
+
+    def _follow_path(self, xy, pose) -> int:
+        """Drop the waypoints already reached; turn towards the next one or drive on."""
+        cfg = self.config
         while len(self._path) > 1 and np.linalg.norm(self._path[0] - xy) < cfg.waypoint_tolerance:
             self._path = self._path[1:]
         target = self._path[0]
@@ -219,6 +210,25 @@ def _nearest_free(static_map: StaticMap, xy, radius: float, within: float):
     d = np.linalg.norm(centres - np.asarray(xy, float), axis=1)
     best = int(np.argmin(d))
     return centres[best] if d[best] <= within else None
+
+
+def map_with_discs(static_map: StaticMap, centres, radius: float) -> StaticMap:
+    """A copy of ``static_map`` with a disc of ``radius`` (m) stamped occupied around each
+    of ``centres`` ``(N, 2)``, its clearance recomputed."""
+    m = static_map
+    occ = m.occupancy.copy()
+    cells = int(math.ceil(radius / m.cell_size))
+    offs = np.arange(-cells, cells + 1)
+    di, dj = np.meshgrid(offs, offs, indexing="ij")
+    disc = (di ** 2 + dj ** 2) * m.cell_size ** 2 <= radius ** 2
+    di, dj = di[disc], dj[disc]
+    for x, y in centres:
+        r, c = m.world_to_cell((x, y))
+        rr = np.clip(r + di, 0, m.shape[0] - 1)
+        cc = np.clip(c + dj, 0, m.shape[1] - 1)
+        occ[rr, cc] = True
+    clearance = (ndimage.distance_transform_edt(~occ) * m.cell_size).astype(np.float32)
+    return StaticMap(occupancy=occ, clearance=clearance, cell_size=m.cell_size, origin=m.origin)
 
 
 def make_policy(tier: str | None = None) -> AStarAgent:

@@ -6,7 +6,13 @@ optionally ``lidar`` (ranges in m, beam i at 360 i / B degrees CCW from ahead),
 ``pose`` (x, y, yaw) and ``goal`` (x, y), and writes ``action``: an integer in
 0..3 (forward, left, right, stop) or a one-hot of 4. A policy may define
 ``reset_episode(info)``; :func:`mjnav.eval.rollout.run_episode` calls it at every
-reset with ``{"static_map": StaticMap, "spec": TierSpec}``.
+reset with ``{"static_map": StaticMap, "spec": TierSpec, "world": World}``.
+
+``info["world"]`` is **privileged**: the whole :class:`~mjnav.sim.world.World`,
+whose mover paths give every moving obstacle's future positions. A benchmark agent
+must not read it (it may read ``static_map`` and ``spec`` only); only agents
+labelled privileged (:data:`mjnav.agents.registry.PRIVILEGED_AGENTS`, such as the
+``astar-oracle`` reference ceiling) do, and the bench marks their rows as such.
 
 :class:`DiscretePolicy` is a small base class for hand-written agents: subclass
 it and implement :meth:`DiscretePolicy.act`.
@@ -46,7 +52,8 @@ class DiscretePolicy(TensorDictModuleBase):
         super().__init__()
 
     def reset_episode(self, info: dict) -> None:
-        """Called at every episode reset with the static map and the tier spec."""
+        """Called at every episode reset with the static map and the tier spec (and the
+        privileged ``world``, which only privileged agents may read)."""
 
     def act(self, state: np.ndarray, lidar: np.ndarray, pose: np.ndarray, goal: np.ndarray) -> int:
         """The action for one observation; subclasses implement this."""

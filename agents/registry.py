@@ -15,18 +15,31 @@ import os
 import pathlib
 import sys
 
-from mjnav.agents import astar, dqn, qlearning, reactive
+from mjnav.agents import astar, astar_oracle, dqn, qlearning, reactive
 from mjnav.errors import MjnavError
 
-SHIPPED_AGENTS = ("astar", "qlearning", "reactive", "dqn")
-"""Shipped agents, in the order the bench reports them."""
-DISPLAY_NAMES = {"astar": "A*", "qlearning": "Q-learning", "reactive": "Traditional (reactive)", "dqn": "DQN"}
+SHIPPED_AGENTS = ("astar", "qlearning", "reactive", "dqn", "astar-oracle")
+"""Shipped agents, in the order the bench reports them (its default list): the
+privileged reference last, below the agents it is a ceiling for."""
+DISPLAY_NAMES = {"astar": "A*", "qlearning": "Q-learning", "reactive": "Traditional (reactive)", "dqn": "DQN",
+                 "astar-oracle": "A* + mover oracle (privileged)"}
 """Row labels of the results table (the paper's Table 2 names)."""
+PRIVILEGED_AGENTS = frozenset({"astar-oracle"})
+"""Shipped agents that read the privileged ``info["world"]`` (see :mod:`mjnav.agents.contract`):
+reference ceilings, not competitors; the bench labels them so."""
+PRIVILEGED_NOTES = {"astar-oracle": "sees every mover's future position (the world's mover paths): "
+                                    "a ceiling for context, not a competitor"}
+"""What each privileged agent knows that the others do not, for the bench's footnotes."""
 
 
 def display_name(name: str) -> str:
     """Table label of an agent."""
     return DISPLAY_NAMES.get(name, name)
+
+
+def is_privileged(name: str) -> bool:
+    """Whether ``name`` is a shipped privileged reference agent."""
+    return name in PRIVILEGED_AGENTS
 
 
 def _load_dqn(tier: str):
@@ -39,7 +52,7 @@ def _load_dqn(tier: str):
 
 
 _FACTORIES = {"astar": astar.make_policy, "qlearning": qlearning.make_policy, "reactive": reactive.make_policy,
-              "dqn": _load_dqn}
+              "dqn": _load_dqn, "astar-oracle": astar_oracle.make_policy}
 """Shipped agent name -> ``factory(tier)``."""
 
 
@@ -92,17 +105,24 @@ def load_plugin(spec: str, tier: str):
     return policy
 
 
+DQN_WEIGHTS_PREFIX = "dqn@"
+"""``dqn@PATH`` names the DQN policy of a weights file, e.g. a training run's
+``checkpoint/best.pt``: how a run is scored on the held-out sets."""
+
+
 def load_agent(name_or_path: str, tier: str):
-    """A policy for a shipped agent name or a ``module:factory`` plug-in, for ``tier``."""
+    """A policy for a shipped agent name, ``dqn@WEIGHTS.pt`` or a ``module:factory`` plug-in, for ``tier``."""
     if not isinstance(name_or_path, str) or not name_or_path.strip():
         raise MjnavError(f"agent name must be a non-empty string, got {name_or_path!r}")
     name = name_or_path.strip()
     if name in _FACTORIES:
         return _FACTORIES[name](tier)
+    if name.startswith(DQN_WEIGHTS_PREFIX):
+        return dqn.policy_from_weights(name[len(DQN_WEIGHTS_PREFIX):])
     if ":" in name:
         return load_plugin(name, tier)
     raise MjnavError(f"unknown agent {name!r}; shipped agents: {', '.join(SHIPPED_AGENTS)}, "
-                     f"or a plug-in 'package.module:factory'")
+                     f"dqn@WEIGHTS.pt, or a plug-in 'package.module:factory'")
 
 
 def available_agents(tier: str) -> tuple[list[str], dict[str, str]]:

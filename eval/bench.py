@@ -30,7 +30,7 @@ from matplotlib.figure import Figure
 from tqdm import tqdm
 
 from mjnav import __version__
-from mjnav.agents.registry import display_name, load_agent
+from mjnav.agents.registry import PRIVILEGED_NOTES, display_name, is_privileged, load_agent
 from mjnav.envs.dm import make_env
 from mjnav.errors import MjnavError
 from mjnav.eval.episodes import benchmark_changed, load_episode_set
@@ -236,6 +236,8 @@ def results_document(records: list[dict], sets: dict, agents: Sequence[str], wor
     return {
         "mjnav_version": __version__,
         "agents": list(agents),
+        # Reference ceilings that read the privileged info["world"]: not competitors.
+        "privileged_agents": {a: PRIVILEGED_NOTES[a] for a in agents if is_privileged(a)},
         "tiers": tiers,
         "workers": workers,
         "wall_time_s": None if wall_time_s is None else round(wall_time_s, 2),
@@ -269,7 +271,12 @@ def format_table(document: dict, tier: str) -> str:
                      str(m["timeouts"]), str(m["tipovers"])))
     header = (f"Tier {t['episode_set']} ({tier} version {t['tier_version']}), {t['episodes']} held-out episodes; "
               f"[95% bootstrap CI]")
-    return header + "\n" + _align(rows)
+    return header + "\n" + _align(rows) + privileged_footnote(list(t["agents"]))
+
+
+def privileged_footnote(agents: Sequence[str]) -> str:
+    """Lines under a table naming its privileged reference rows ("" when it has none)."""
+    return "".join(f"\nNote: {display_name(a)} {PRIVILEGED_NOTES[a]}." for a in agents if is_privileged(a))
 
 
 def format_tier_success_table(document: dict) -> str:
@@ -279,14 +286,15 @@ def format_tier_success_table(document: dict) -> str:
     for agent in document["agents"]:
         rows.append((display_name(agent),
                      *[f"{document['tiers'][t]['agents'][agent]['success_rate']:.1f}" for t in tiers]))
-    return "Success Rate (%) by tier\n" + _align(rows)
+    return "Success Rate (%) by tier\n" + _align(rows) + privileged_footnote(document["agents"])
 
 
 def _align(rows) -> str:
     widths = [max(len(str(r[i])) for r in rows) for i in range(len(rows[0]))]
     lines = []
     for k, r in enumerate(rows):
-        lines.append("  ".join(str(c).ljust(w) if i == 0 else str(c).rjust(w) for i, (c, w) in enumerate(zip(r, widths))))
+        lines.append("  ".join(str(c).ljust(w) if i == 0 else str(c).rjust(w)
+                               for i, (c, w) in enumerate(zip(r, widths))))
         if k == 0:
             lines.append("  ".join("-" * w for w in widths))
     return "\n".join(lines)
@@ -323,15 +331,21 @@ def plot_results(document: dict, path, flag: str = "--plot") -> pathlib.Path:
         for k, tier in enumerate(tiers):
             values = [document["tiers"][tier]["agents"][a][key] for a in agents]
             values = [np.nan if v is None else v for v in values]
-            ax.bar(x + (k - (len(tiers) - 1) / 2) * width, values, width,
-                   label=document["tiers"][tier]["episode_set"])
+            bars = ax.bar(x + (k - (len(tiers) - 1) / 2) * width, values, width,
+                          label=document["tiers"][tier]["episode_set"])
+            for bar, agent in zip(bars, agents):
+                if is_privileged(agent):
+                    bar.set_hatch("//")  # a reference ceiling, not a competitor
         ax.set_title(title)
-        ax.set_xticks(x, [display_name(a) for a in agents], rotation=15)
+        ax.set_xticks(x, [display_name(a).replace(" (privileged)", "\n(privileged)") for a in agents], rotation=15)
         ax.grid(axis="y", alpha=0.3)
     axes[0, 0].legend()
     episodes = ", ".join(f"{document['tiers'][t]['episode_set']}: {document['tiers'][t]['episodes']} ep"
                          for t in tiers)
     fig.suptitle(f"mjnav bench ({episodes})")
+    note = privileged_footnote(agents).strip()
+    if note:
+        fig.supxlabel(note.replace("\nNote: ", "; "), fontsize=8)
     buffer = io.BytesIO()
     try:
         fig.savefig(buffer, dpi=110, format=path.suffix.lstrip(".").lower())

@@ -215,9 +215,13 @@ def run_episode(env, policy: Callable, agent_name: str = "policy", on_step: Opti
 
     ``policy`` maps a TensorDict (see :func:`observation_tensordict`) to one with
     ``action``. If it has a ``reset_episode(info)`` method, that is called first
-    with ``info = {"static_map": ..., "spec": ...}``: the episode's known static
-    map, for planners. ``on_step(env, timestep)`` is called after the reset and
-    after every step (renderers use it).
+    with ``info = {"static_map": ..., "spec": ..., "world": ...}``: the episode's
+    known static map, for planners, and the tier spec. ``info["world"]`` (the
+    episode's :class:`~mjnav.sim.world.World`, movers' future positions included)
+    is **privileged**: the benchmark's agents must not read it; only agents
+    labelled privileged (:data:`mjnav.agents.registry.PRIVILEGED_AGENTS`, reference
+    ceilings such as ``astar-oracle``) do. ``on_step(env, timestep)`` is called
+    after the reset and after every step (renderers use it).
 
     Each agent call may take ``step_timeout`` seconds of wall clock (None: no
     limit; see :class:`AgentClock`). An agent that raises, exits, writes an invalid
@@ -237,7 +241,7 @@ def run_episode(env, policy: Callable, agent_name: str = "policy", on_step: Opti
     with AgentClock(step_timeout) as clock, torch.no_grad():
         if hasattr(policy, "reset_episode"):
             _agent_call(clock, agent_name, lambda: f"{spec.id} world seed {world.seed} in reset_episode",
-                        policy.reset_episode, {"static_map": world.static_map, "spec": spec})
+                        policy.reset_episode, {"static_map": world.static_map, "spec": spec, "world": world})
         if on_step is not None:
             on_step(env, timestep)
         while not timestep.last():

@@ -8,8 +8,9 @@ import torch
 from tensordict import TensorDict
 
 import mjnav
-from mjnav.errors import MjnavError
 from mjnav.agents import qlearning
+from mjnav.agents.dqn import WEIGHTS_FORMAT, make_q_network
+from mjnav.errors import MjnavError
 from mjnav.agents.registry import SHIPPED_AGENTS, load_agent
 from mjnav.eval.episodes import validation_seeds
 from mjnav.eval.rollout import run_episode
@@ -47,7 +48,7 @@ def test_agents_are_deterministic():
 
 
 def test_shipped_agents_and_unknown_names():
-    assert set(SHIPPED_AGENTS) == {"astar", "reactive", "qlearning", "dqn"}
+    assert set(SHIPPED_AGENTS) == {"astar", "reactive", "qlearning", "dqn", "astar-oracle"}
     with pytest.raises(MjnavError, match="unknown agent 'nope'"):
         load_agent("nope", "low")
     with pytest.raises(MjnavError):
@@ -111,3 +112,13 @@ def test_shipped_qlearning_table_and_note():
     assert path.is_file()
     note = json.loads(path.with_suffix(".json").read_text())
     assert note["wall_time_s"] <= 8 * 60 and "command" in note
+
+
+def test_dqn_at_a_weights_file_loads_that_policy(tmp_path):
+    path = tmp_path / "best.pt"
+    torch.save({"format": WEIGHTS_FORMAT, "hidden": [8], "q_network": make_q_network((8,)).state_dict()}, path)
+    policy = load_agent(f"dqn@{path}", "low")
+    env = mjnav.make_env("low", world_seeds=validation_seeds("low", 1))
+    assert run_episode(env, policy, "dqn@").steps > 0
+    with pytest.raises(MjnavError, match="DQN weights not found"):
+        load_agent(f"dqn@{tmp_path / 'missing.pt'}", "low")

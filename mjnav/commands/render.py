@@ -28,8 +28,8 @@ def add_parser(sub) -> None:
                                    "and a top-down view with goal, LiDAR, trail, step and outcome.")
     p.add_argument("--tier", default="high", help=f"tier: {', '.join(TIERS)} (default high)")
     p.add_argument("--agent", required=True,
-                   help="any agent mjnav bench accepts: astar, qlearning, reactive, dqn, "
-                        "or a plug-in 'package.module:factory'")
+                   help="any agent mjnav bench accepts: astar, qlearning, reactive, dqn, astar-oracle, "
+                        "dqn@WEIGHTS.pt, or a plug-in 'package.module:factory'")
     p.add_argument("--episode", type=int, default=0,
                    help="held-out episode index, as in mjnav bench (default 0)")
     p.add_argument("--seed", type=int, default=None, help="world seed to use instead of a held-out episode")
