@@ -6,7 +6,9 @@ checkpoints, validation, logs) is :mod:`mjnav.training.dqn`
 (``mjnav train --agent dqn``).
 
 A weights file (``WEIGHTS_FORMAT``) is a ``torch.save`` dict with ``format``,
-``hidden`` (the hidden layer sizes) and ``q_network`` (the MLP's state dict);
+``hidden`` (the hidden layer sizes), ``q_network`` (the MLP's state dict) and
+optionally ``frame_stack`` (k > 1: the network reads the last k states
+concatenated, oldest first, as TorchRL's ``CatFrames`` builds them in training);
 ``agents/weights/dqn.json`` records which file serves which tier, and the
 command, seed and machine that trained it.
 """
@@ -17,6 +19,7 @@ import json
 from pathlib import Path
 
 import torch
+from tensordict.nn import TensorDictModuleBase
 from torch import nn
 from torchrl.data import Categorical
 from torchrl.modules import MLP, QValueActor
@@ -33,9 +36,10 @@ WEIGHTS_MANIFEST = WEIGHTS_DIR / "dqn.json"
 """Which weights file serves which tier, and how it was trained."""
 
 
-def make_q_network(hidden=(128, 64, 32)) -> nn.Module:
-    """The Q-network: TorchRL ``MLP`` 12 -> hidden -> 4 with ReLU (paper Table 1)."""
-    return MLP(in_features=STATE_SIZE, out_features=N_ACTIONS, num_cells=list(hidden), activation_class=nn.ReLU)
+def make_q_network(hidden=(128, 64, 32), frame_stack: int = 1) -> nn.Module:
+    """The Q-network: TorchRL ``MLP`` 12k -> hidden -> 4 with ReLU (paper Table 1: k = 1, 128-64-32)."""
+    return MLP(in_features=STATE_SIZE * frame_stack, out_features=N_ACTIONS, num_cells=list(hidden),
+               activation_class=nn.ReLU)
 
 
 def make_actor(q_network: nn.Module) -> QValueActor:
@@ -43,14 +47,60 @@ def make_actor(q_network: nn.Module) -> QValueActor:
     return QValueActor(q_network, in_keys=["observation"], spec=Categorical(N_ACTIONS, dtype=torch.int64))
 
 
-def q_network_of(actor: QValueActor) -> nn.Module:
-    """The Q-network inside an actor built by :func:`make_actor` (what a weights file stores)."""
+class FrameStackPolicy(TensorDictModuleBase):
+    """A greedy actor over the last ``k`` states, for episodes run one step at a time.
+
+    Training stacks states with TorchRL's ``CatFrames(N=k, dim=-1)`` on the env; an
+    agent in :func:`mjnav.eval.rollout.run_episode` sees one state per call, so this
+    keeps the same window: oldest first, and at the start of an episode the first
+    state repeated k times (``CatFrames``' ``padding="same"``). A test checks both
+    give the same stacked observations.
+    """
+
+    in_keys = ["observation"]
+    out_keys = ["action"]
+
+    def __init__(self, actor: QValueActor, k: int):
+        super().__init__()
+        self.actor, self.k = actor, k
+        self._window = None
+
+    def reset_episode(self, info: dict) -> None:
+        """A new episode: forget the previous one's states."""
+        self._window = None
+
+    def forward(self, tensordict):
+        """Push ``observation`` into the window and act on the stacked window."""
+        state = tensordict["observation"]
+        if self._window is None:
+            self._window = state.repeat(self.k)
+        else:
+            self._window = torch.cat([self._window[state.shape[-1]:], state])
+        tensordict.set("observation", self._window)
+        tensordict = self.actor(tensordict)
+        tensordict.set("observation", state)
+        return tensordict
+
+
+def make_policy(q_network: nn.Module, frame_stack: int = 1):
+    """The greedy policy for run_episode: the actor itself, or a :class:`FrameStackPolicy` over it."""
+    actor = make_actor(q_network)
+    actor.eval()
+    return actor if frame_stack == 1 else FrameStackPolicy(actor, frame_stack).eval()
+
+
+def q_network_of(actor) -> nn.Module:
+    """The Q-network inside an actor built by :func:`make_actor` or a :class:`FrameStackPolicy`
+    (what a weights file stores)."""
+    if isinstance(actor, FrameStackPolicy):
+        actor = actor.actor
     # QValueActor = SafeSequential(TensorDictModule(q_network), QValueModule)
     return actor.module[0].module
 
 
-def policy_from_weights(path: "str | Path") -> QValueActor:
-    """A greedy ``QValueActor`` from a weights file; MjnavError when missing or corrupt."""
+def policy_from_weights(path: "str | Path"):
+    """The greedy policy of a weights file (a ``QValueActor``, or a :class:`FrameStackPolicy`
+    over one); MjnavError when missing or corrupt."""
     path = Path(path)
     if not path.is_file():
         raise MjnavError(f"DQN weights not found at {path}")
@@ -62,13 +112,14 @@ def policy_from_weights(path: "str | Path") -> QValueActor:
     if not isinstance(data, dict) or data.get("format") != WEIGHTS_FORMAT:
         raise MjnavError(f"{path} is not a {WEIGHTS_FORMAT} file")
     try:
-        q_network = make_q_network(tuple(data["hidden"]))
+        frame_stack = int(data.get("frame_stack", 1))
+        q_network = make_q_network(tuple(data["hidden"]), frame_stack)
         q_network.load_state_dict(data["q_network"])
-    except (KeyError, RuntimeError, TypeError) as e:
+    except (KeyError, RuntimeError, TypeError, ValueError) as e:
         raise MjnavError(f"DQN weights {path} do not match the network ({type(e).__name__}: {e})") from None
-    actor = make_actor(q_network)
-    actor.eval()
-    return actor
+    if frame_stack < 1:
+        raise MjnavError(f"DQN weights {path} have frame_stack {frame_stack}, not >= 1")
+    return make_policy(q_network, frame_stack)
 
 
 def load_policy(tier: str) -> QValueActor:
@@ -90,5 +141,5 @@ def load_policy(tier: str) -> QValueActor:
     return policy_from_weights(WEIGHTS_DIR / name)
 
 
-__all__ = ["WEIGHTS_DIR", "WEIGHTS_FORMAT", "WEIGHTS_MANIFEST", "load_policy", "make_actor", "make_q_network",
-           "policy_from_weights", "q_network_of"]
+__all__ = ["WEIGHTS_DIR", "WEIGHTS_FORMAT", "WEIGHTS_MANIFEST", "FrameStackPolicy", "load_policy", "make_actor",
+           "make_policy", "make_q_network", "policy_from_weights", "q_network_of"]

@@ -150,3 +150,18 @@ def aggregate(records: Sequence[EpisodeRecord]) -> dict:
         "navigation_time_s": mean_navigation_time(records),
         "mean_path_length_m": mean_path_length(records),
     }
+
+
+def across_seeds(values: Sequence[float], level: float = 0.95) -> tuple[float, float, float]:
+    """(mean, low, high) of one score measured once per training seed: Student's t
+    interval of the mean over seeds (``scipy.stats.t``), the spread a reader would
+    see retraining with another seed. Needs at least two seeds."""
+    x = np.asarray(values, dtype=float)
+    if x.ndim != 1 or x.size < 2 or not np.isfinite(x).all():
+        raise ValueError(f"need at least two finite per-seed values, got {values!r}")
+    mean = float(x.mean())
+    sem = float(x.std(ddof=1) / math.sqrt(x.size))
+    if sem == 0.0:
+        return mean, mean, mean
+    low, high = stats.t.interval(level, df=x.size - 1, loc=mean, scale=sem)
+    return mean, float(low), float(high)

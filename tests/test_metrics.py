@@ -98,3 +98,16 @@ def test_bootstrap_matches_a_hand_written_percentile_bootstrap():
 
 def test_bootstrap_of_one_episode_is_that_episode():
     assert metrics.bootstrap_ci(np.array([0.7])) == (0.7, 0.7)
+
+
+def test_across_seeds_is_the_t_interval_of_the_seed_means():
+    from mjnav.eval.metrics import across_seeds
+
+    mean, low, high = across_seeds([80.0, 85.0, 90.0])
+    assert mean == 85.0
+    # t(0.975, 2) = 4.3027; sem = 5 / sqrt(3)
+    assert (high - mean) == pytest.approx(4.302653 * 5 / 3 ** 0.5, rel=1e-5)
+    assert low == pytest.approx(2 * mean - high)
+    assert across_seeds([0.5, 0.5]) == (0.5, 0.5, 0.5)
+    with pytest.raises(ValueError):
+        across_seeds([1.0])

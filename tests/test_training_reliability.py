@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import pytest
 
 from mjnav.cli import main
@@ -78,3 +80,16 @@ def test_resume_with_the_qlearning_agent_is_refused(tmp_path, capsys):
     run = train(DQNConfig(episodes=1, **TINY), out_dir=tmp_path / "run", progress=False)
     assert main(["train", "--agent", "qlearning", "--resume", str(run)]) == 2
     assert "DQN run" in _one_line_error(capsys)
+
+
+def test_a_resumed_synchronous_run_logs_exactly_what_the_uninterrupted_run_logs(tmp_path):
+    # Exact where every world is at an episode boundary at the checkpoint: one world,
+    # one frame per batch. The checkpoint keeps each world's random state from before
+    # its episode's reset and torch's stream; the resumed collector rebuilds the same world.
+    cfg = DQNConfig(**{**TINY, "num_envs": 1, "frames_per_batch": 1, "max_steps": 12, "learning_starts": 8,
+                       "episodes": 5, "seed": 5}).validate()
+    whole = train(cfg, out_dir=tmp_path / "whole", progress=False)
+    split = train(dataclasses.replace(cfg, episodes=2), out_dir=tmp_path / "split", progress=False)
+    train(resume=split, episodes=5, progress=False)
+    for name in ("return", "length", "frames", "success", "collision", "epsilon"):
+        assert read_scalar_log(whole, name) == read_scalar_log(split, name), name

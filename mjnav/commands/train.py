@@ -4,7 +4,12 @@ Every field of :class:`mjnav.training.dqn.DQNConfig` is a flag (``--eps-decay``,
 ``--utd-ratio``, ...), with the field's docstring as its help text.
 
 ``--tier all`` means all three tiers, as everywhere in mjnav: Q-learning trains
-one table over them, cycling episode by episode; DQN trains on one tier for now.
+one table over them, cycling episode by episode; DQN trains on a mixture, world
+i of each collector batch on tier i mod 3.
+
+``--preset paper`` (the default) is the paper's Table 1 plus the choices it leaves
+open; ``--preset best`` is the combination measured best on validation (README's
+ablation). Flags given beside a preset override its values.
 """
 
 from __future__ import annotations
@@ -20,6 +25,7 @@ from mjnav.errors import MjnavError
 from mjnav.sim.tiers import TIERS
 from mjnav.training import qlearning
 from mjnav.training.dqn import DQNConfig, config_field_docs, load_checkpoint
+from mjnav.training.dqn.config import PRESETS, preset_config
 from mjnav.training.dqn import train as train_dqn
 from mjnav.training.dqn.publish import publish_weights
 
@@ -52,8 +58,11 @@ def add_parser(subparsers) -> None:
                     "see each flag's help for its source.")
     p.add_argument("--agent", default="dqn", help=f"agent to train: {', '.join(AGENTS)} (default dqn)")
     p.add_argument("--tier", default=None,
-                   help=f"training tier: {', '.join(TIER_CHOICES)} (all: qlearning only, one table over "
-                        "the three tiers; default medium)")
+                   help=f"training tier: {', '.join(TIER_CHOICES)} (all: qlearning trains one table over the "
+                        "three tiers, dqn a mixture, world i of a batch on tier i mod 3; default medium)")
+    p.add_argument("--preset", default=None,
+                   help=f"DQN settings to start from: {', '.join(PRESETS)} (default paper: Table 1 plus its "
+                        "open choices; best: the combination measured best on validation)")
     p.add_argument("--episodes", type=int, default=None, help="training episodes (default 2000, paper Table 1)")
     p.add_argument("--seed", type=int, default=None, help="training seed (default 0)")
     p.add_argument("--out", default=None, help="run directory (default runs/<agent>-<tier>-seed<seed>)")
@@ -96,7 +105,7 @@ def _dqn_config(args) -> DQNConfig:
     values["seed"] = args.seed
     if args.episodes is not None:
         values["episodes"] = args.episodes
-    return DQNConfig(**values)
+    return preset_config(args.preset or "paper", **values)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -116,8 +125,8 @@ def run(args: argparse.Namespace) -> int:
         raise MjnavError(f"--episodes must be > 0, got {args.episodes}")
     progress = not args.no_progress
     if args.agent == "qlearning":
-        if args.resume or _overrides(args) or args.time_limit is not None or args.publish:
-            raise MjnavError("--resume, --time-limit, --publish and DQN flags apply to --agent dqn only")
+        if args.resume or _overrides(args) or args.time_limit is not None or args.publish or args.preset:
+            raise MjnavError("--resume, --time-limit, --publish, --preset and DQN flags apply to --agent dqn only")
         out = args.out or f"runs/qlearning-{args.tier}-seed{args.seed}"
         episodes = args.episodes if args.episodes is not None else 2000
         path = qlearning.train(args.tier, episodes, args.seed, out, progress=progress)
@@ -127,16 +136,13 @@ def run(args: argparse.Namespace) -> int:
     if args.resume is not None:
         if args.out is not None:
             raise MjnavError("pass either --out (new run) or --resume DIR, not both")
-        overrides = _overrides(args)
+        overrides = _overrides(args) + (["preset"] if args.preset is not None else [])
         if overrides:
             raise MjnavError(f"a resumed run keeps its own configuration; drop "
                              f"{', '.join('--' + n.replace('_', '-') for n in overrides)} (only --episodes may change)")
         run_dir = train_dqn(resume=args.resume, episodes=args.episodes, progress=progress,
                             time_limit_s=args.time_limit)
         return _maybe_publish(args, run_dir)
-    if args.tier == "all":
-        raise MjnavError("DQN trains on one tier for now: pass --tier low, medium or high "
-                         "(multi-tier DQN training is a later issue)")
     run_dir = train_dqn(_dqn_config(args), out_dir=args.out, progress=progress, time_limit_s=args.time_limit)
     return _maybe_publish(args, run_dir)
 

@@ -24,7 +24,7 @@ Keys (shapes per world; a batched env prepends ``num_envs``):
 from __future__ import annotations
 
 import time
-from typing import Any
+from typing import Any, Sequence
 
 import numpy as np
 import torch
@@ -44,21 +44,29 @@ def _world_seed(seed: int, index: int) -> int:
 
 
 class NavigationEnv(EnvBase):
-    """``num_envs`` independent mjnav worlds of one tier behind TorchRL's API.
+    """``num_envs`` independent mjnav worlds behind TorchRL's API, all of one tier or
+    one tier per world (``tier`` a sequence of ``num_envs`` names: a tier mixture).
 
     ``num_envs == 1`` gives an unbatched env (``batch_size == ()``), as TorchRL's
     own wrappers do; ``num_envs > 1`` gives ``batch_size == (num_envs,)``.
     """
 
-    def __init__(self, tier: str = "medium", seed: int = 0, num_envs: int = 1, **overrides: Any):
+    def __init__(self, tier: "str | Sequence[str]" = "medium", seed: int = 0, num_envs: int = 1, **overrides: Any):
         if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
             raise MjnavError(f"num_envs must be a positive integer, got {num_envs!r}")
+        tiers = [tier] * num_envs if isinstance(tier, str) else list(tier)
+        if len(tiers) != num_envs:
+            raise MjnavError(f"got {len(tiers)} tiers for {num_envs} worlds; pass one tier or one per world")
         seed = check_seed(seed)
         batch_size = torch.Size([]) if num_envs == 1 else torch.Size([num_envs])
         super().__init__(batch_size=batch_size, device="cpu")
         self.num_envs = num_envs
-        self.tier = tier
-        self._envs = [make_env(tier, seed=_world_seed(seed, i), **overrides) for i in range(num_envs)]
+        self.tier = tier if isinstance(tier, str) else "+".join(tiers)
+        self._envs = [make_env(t, seed=_world_seed(seed, i), **overrides) for i, t in enumerate(tiers)]
+        self.world_specs = [env.task.spec for env in self._envs]
+        """The TierSpec of each world."""
+        if len({(s.lidar.beams, s.lidar.max_range) for s in self.world_specs}) > 1:
+            raise MjnavError("the worlds of one env must share their LiDAR (beams and range)")
         spec = self._envs[0].task.spec
         self.tier_spec = spec
         beams = spec.lidar.beams
@@ -85,6 +93,7 @@ class NavigationEnv(EnvBase):
         self._lengths = np.zeros((n, 2), np.float32)
         self._reward = np.zeros((n, 1), np.float32)
         self._done = np.zeros((n, 3), bool)  # done, terminated, truncated
+        self._episode_start_states = [env.random_state.get_state() for env in self._envs]
         self.sim_seconds = 0.0
         """Wall time spent inside the composer environments (physics, LiDAR, world
         generation), as opposed to TorchRL bookkeeping; read by the perf report."""
@@ -94,6 +103,13 @@ class NavigationEnv(EnvBase):
     def worlds(self):
         """The underlying dm_env composer environments, one per world."""
         return self._envs
+
+    @property
+    def episode_start_states(self) -> list:
+        """Each world's random state just before the reset that began its current episode:
+        restored into a fresh env, the next reset rebuilds that episode's world (a
+        checkpoint stores these, so a resumed run replays the in-flight episodes)."""
+        return list(self._episode_start_states)
 
     def _record(self, i: int, timestep, stepped: bool):
         env = self._envs[i]
@@ -145,6 +161,7 @@ class NavigationEnv(EnvBase):
         start = time.perf_counter()
         for i, env in enumerate(self._envs):
             if mask is None or mask[i]:
+                self._episode_start_states[i] = env.random_state.get_state()
                 self._record(i, env.reset(), stepped=False)
             else:
                 # Worlds not being reset keep their state; report it unchanged
@@ -174,11 +191,12 @@ class NavigationEnv(EnvBase):
         super().close(raise_if_closed=raise_if_closed)
 
 
-def make_torchrl_env(tier: str = "medium", seed: int = 0, num_envs: int = 1, **overrides: Any) -> NavigationEnv:
+def make_torchrl_env(tier: "str | Sequence[str]" = "medium", seed: int = 0, num_envs: int = 1,
+                     **overrides: Any) -> NavigationEnv:
     """A TorchRL environment over ``num_envs`` worlds of ``tier``.
 
     Args:
-      tier: "low", "medium" or "high".
+      tier: "low", "medium" or "high", or a sequence of ``num_envs`` of them (world i on tier[i]).
       seed: seeds every world's random state (world ``i`` gets its own stream
         derived from ``(seed, i)``), which draws each reset's world seed.
       num_envs: worlds stepped per call; 1 gives an unbatched env.

@@ -35,9 +35,9 @@ def episode_row(nxt, i: int, t: int, spec: TierSpec, episode_return: float, leng
 class EpisodeCounter:
     """Return and length of the episode in progress in each world; logs each one that ends."""
 
-    def __init__(self, cfg: DQNConfig, spec: TierSpec):
-        """Counters for ``cfg.num_envs`` worlds of tier ``spec``, all at the start of an episode."""
-        self.cfg, self.spec = cfg, spec
+    def __init__(self, cfg: DQNConfig, specs: list[TierSpec]):
+        """Counters for ``cfg.num_envs`` worlds, world i of tier ``specs[i]``, all at the start of an episode."""
+        self.cfg, self.specs = cfg, specs
         self.returns = np.zeros(cfg.num_envs)
         self.lengths = np.zeros(cfg.num_envs, dtype=np.int64)
 
@@ -56,7 +56,7 @@ class EpisodeCounter:
                     continue  # episodes past the target are not counted
                 state.episodes += 1
                 k = state.episodes
-                row = episode_row(nxt, i, t, self.spec, float(self.returns[i]), int(self.lengths[i]))
+                row = episode_row(nxt, i, t, self.specs[i], float(self.returns[i]), int(self.lengths[i]))
                 row.update(epsilon=epsilon, frames=state.frames)
                 for name in EPISODE_SCALARS:
                     logger.log_scalar(name, float(row[name]), step=k)

@@ -99,13 +99,17 @@ def trainer_state(cfg: DQNConfig, parts: DQNParts, progress: Progress) -> dict:
                      "wall_s": progress.wall_s},
         "loss": parts.loss.state_dict(),
         "optimizer": parts.optimizer.state_dict(),
-        "target_updater_counter": int(parts.target_updater.counter),
+        # HardUpdate counts updates between copies; SoftUpdate has no counter.
+        "target_updater_counter": (int(parts.target_updater.counter)
+                                   if hasattr(parts.target_updater, "counter") else None),
         "buffer": parts.buffer.state_dict(),
         "torch_rng": torch.get_rng_state(),
         # An asynchronous collector's worlds live in its worker; a resume starts them
-        # on a fresh stream (``factories.collector_world_seed``).
-        "world_rng": [] if parts.env is None else [_random_state_to_list(w.random_state.get_state())
-                                                   for w in parts.env.worlds],
+        # on a fresh stream (``factories.collector_world_seed``). A synchronous run
+        # stores each world's state from before its in-flight episode's reset: the
+        # resumed collector's first reset rebuilds the same worlds.
+        "world_rng": [] if parts.env is None else [_random_state_to_list(state)
+                                                   for state in parts.env.episode_start_states],
         "history": progress.history,
     }
 
@@ -124,7 +128,7 @@ def restore_trainer_state(data: dict, parts: DQNParts) -> Progress:
         progress = Progress(episodes=int(counters["episodes"]), frames=int(counters["frames"]),
                             updates=int(counters["updates"]), update_credit=float(counters["update_credit"]),
                             best_spl=float(counters["best_spl"]), wall_s=float(counters.get("wall_s", 0.0)))
-        if data.get("target_updater_counter") is not None:
+        if data.get("target_updater_counter") is not None and hasattr(parts.target_updater, "counter"):
             parts.target_updater.counter = int(data["target_updater_counter"])
         torch.set_rng_state(data["torch_rng"])
         if parts.env is not None:
@@ -138,7 +142,7 @@ def restore_trainer_state(data: dict, parts: DQNParts) -> Progress:
 
 def policy_weights(cfg: DQNConfig, parts: DQNParts, progress: Progress) -> dict:
     """The policy alone, in the shipped-weights format (what ``best.pt`` holds)."""
-    return {"format": WEIGHTS_FORMAT, "hidden": list(cfg.hidden),
+    return {"format": WEIGHTS_FORMAT, "hidden": list(cfg.hidden), "frame_stack": cfg.frame_stack,
             "q_network": q_network_of(parts.actor).state_dict(),
             "episodes": progress.episodes, "frames": progress.frames, "tier": cfg.tier}
 

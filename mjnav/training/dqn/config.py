@@ -17,6 +17,16 @@ MAX_UTD_RATIO = 64
 """Most gradient updates per collected frame a run may ask for."""
 COLLECTORS = ("async", "sync")
 """Collection modes: see ``DQNConfig.collector``."""
+LOSS_FUNCTIONS = ("l2", "smooth_l1")
+"""``DQNConfig.loss_function`` values (TorchRL ``DQNLoss(loss_function=...)``)."""
+TARGET_UPDATES = ("hard", "soft")
+"""``DQNConfig.target_update`` values (TorchRL ``HardUpdate`` / ``SoftUpdate``)."""
+MAX_FRAME_STACK = 16
+"""Most states ``frame_stack`` may concatenate."""
+MAX_N_STEPS = 32
+"""Longest ``n_steps`` return."""
+TRAIN_TIERS = (*TIERS, "all")
+"""Training tiers: one tier, or ``all``: a mixture, world i of the batch on tier i mod 3."""
 
 
 @dataclass
@@ -24,7 +34,8 @@ class DQNConfig:
     """Hyperparameters of the DQN run. Numbers from the paper cite its Table 1."""
 
     tier: str = "medium"
-    """Training tier (not in Table 1; the paper reports its medium setting, Sec. 3 and Table 2)."""
+    """Training tier, or all: a mixture, world i of the batch on tier i mod 3 (not in Table 1; the paper
+    reports its medium setting, Sec. 3 and Table 2)."""
     episodes: int = 2000
     """Training episodes (paper Table 1: 2000)."""
     max_steps: int = 500
@@ -47,22 +58,47 @@ class DQNConfig:
     """Epsilon is multiplied by this after every episode (paper Table 1: 0.995)."""
     target_update_interval: int = 500
     """Updates between hard target-network copies (not in Table 1; issue 4 fixes 500)."""
-    utd_ratio: float = 1.0
-    """Gradient updates per collected frame (not in Table 1; 1 = one update per step, standard DQN)."""
+    utd_ratio: float = 0.25
+    """Gradient updates per collected frame (not in Table 1; 0.25 = one update every 4 steps, Mnih et al. 2015)."""
+    double_dqn: bool = False
+    """Double DQN: the online network picks the next action, the target network values it (not in Table 1)."""
+    loss_function: str = "l2"
+    """TD loss: l2 (squared error) or smooth_l1 (Huber) (not in Table 1; l2 is the plain DQN loss)."""
+    grad_clip: float = 0.0
+    """Clip the gradient's global L2 norm to this before each Adam step; 0 = no clipping (not in Table 1)."""
+    n_steps: int = 1
+    """Bootstrap after n rewards (TorchRL MultiStep); 1 = one-step TD target (not in Table 1)."""
+    target_update: str = "hard"
+    """Target network: hard (copy every target_update_interval updates) or soft (Polyak, tau) (not in Table 1)."""
+    tau: float = 0.005
+    """Polyak step of a soft target update per gradient update (not in Table 1; used when target_update=soft)."""
+    prioritized: bool = False
+    """Prioritised replay (TorchRL PrioritizedSampler, priority = squared TD error) (not in Table 1)."""
+    per_alpha: float = 0.6
+    """Prioritisation exponent of prioritised replay (not in Table 1; Schaul et al. 2016: 0.6)."""
+    per_beta: float = 0.4
+    """Importance-sampling exponent of prioritised replay (not in Table 1; Schaul et al. 2016: 0.4)."""
+    reward_scale: float = 1.0
+    """Rewards are multiplied by this before they enter the replay buffer (TorchRL RewardScaling; not in
+    Table 1, whose rewards of +100 and -120 are used as they are)."""
+    frame_stack: int = 1
+    """The policy sees its last k 12-value states concatenated (TorchRL CatFrames); 1 = the paper's
+    single state (not in Table 1)."""
     learning_starts: int = 1000
     """Transitions collected before the first update (not in Table 1; mjnav choice)."""
     num_envs: int = 8
     """Worlds stepped per collector call (not in Table 1; mjnav choice for speed)."""
-    frames_per_batch: int = 32
-    """Frames per collector batch, a multiple of num_envs (not in Table 1; mjnav choice)."""
+    frames_per_batch: int = 128
+    """Frames per collector batch, a multiple of num_envs: 16 steps of 8 worlds, so n-step windows fit
+    (not in Table 1; mjnav choice)."""
     seed: int = 0
     """Seed of torch and of the training worlds' random states (not in Table 1)."""
     checkpoint_every: int = 50
     """Episodes between checkpoints of the full training state (not in Table 1)."""
-    eval_every: int = 100
-    """Episodes between greedy validation runs (not in Table 1; issue 4 default 100)."""
-    eval_episodes: int = 5
-    """Validation episodes per tier, on validation world seeds (not in Table 1)."""
+    eval_every: int = 250
+    """Episodes between greedy validation runs; best.pt keeps the best one (not in Table 1)."""
+    eval_episodes: int = 50
+    """Validation episodes per tier: the first N of the tier's validation set (not in Table 1)."""
     eval_tiers: tuple[str, ...] = ("low", "medium", "high")
     """Tiers evaluated during training (not in Table 1)."""
     logger: str = "csv"
@@ -76,14 +112,15 @@ class DQNConfig:
     def validate(self) -> "DQNConfig":
         """Raise MjnavError on values training cannot use; returns ``self``."""
         positive = ("episodes", "max_steps", "batch_size", "buffer_size", "target_update_interval",
-                    "num_envs", "frames_per_batch", "checkpoint_every", "eval_every")
+                    "num_envs", "frames_per_batch", "checkpoint_every", "eval_every", "n_steps", "frame_stack")
         for name in positive:
             if getattr(self, name) <= 0:
                 raise MjnavError(f"{name} must be > 0, got {getattr(self, name)}")
         for name in ("eval_episodes", "learning_starts"):
             if getattr(self, name) < 0:
                 raise MjnavError(f"{name} must be >= 0, got {getattr(self, name)}")
-        for name in ("lr", "gamma", "eps_init", "eps_end", "eps_decay", "utd_ratio"):
+        for name in ("lr", "gamma", "eps_init", "eps_end", "eps_decay", "utd_ratio", "grad_clip", "tau",
+                     "per_alpha", "per_beta", "reward_scale"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
                 raise MjnavError(f"{name} must be a finite number, got {value!r}")
@@ -98,7 +135,22 @@ class DQNConfig:
                              f"num_envs ({self.num_envs})")
         if not self.hidden or any(h <= 0 for h in self.hidden):
             raise MjnavError(f"hidden must be positive layer sizes, got {self.hidden}")
-        for tier in (self.tier, *self.eval_tiers):
+        if not (self.grad_clip >= 0 and 0 < self.tau <= 1 and self.per_alpha >= 0
+                and 0 <= self.per_beta <= 1 and self.reward_scale > 0):
+            raise MjnavError("need grad_clip >= 0, 0 < tau <= 1, per_alpha >= 0, 0 <= per_beta <= 1, "
+                             "reward_scale > 0")
+        if self.n_steps > MAX_N_STEPS or self.frame_stack > MAX_FRAME_STACK:
+            raise MjnavError(f"need n_steps <= {MAX_N_STEPS} and frame_stack <= {MAX_FRAME_STACK}, "
+                             f"got {self.n_steps} and {self.frame_stack}")
+        for name, valid in (("loss_function", LOSS_FUNCTIONS), ("target_update", TARGET_UPDATES)):
+            if getattr(self, name) not in valid:
+                raise MjnavError(f"{name} must be one of {', '.join(valid)}, got {getattr(self, name)!r}")
+        for name in ("double_dqn", "prioritized"):
+            if not isinstance(getattr(self, name), bool):
+                raise MjnavError(f"{name} must be true or false, got {getattr(self, name)!r}")
+        if self.tier not in TRAIN_TIERS:
+            raise MjnavError(f"unknown tier {self.tier!r}; valid training tiers: {', '.join(TRAIN_TIERS)}")
+        for tier in self.eval_tiers:
             if tier not in TIERS:
                 raise MjnavError(f"unknown tier {tier!r}; valid tiers: {', '.join(TIERS)}")
         if self.collector not in COLLECTORS:
@@ -122,6 +174,34 @@ class DQNConfig:
             raise MjnavError(f"unknown DQN config fields: {', '.join(sorted(unknown))}")
         values = {k: tuple(v) if isinstance(v, list) else v for k, v in data.items()}
         return cls(**values)
+
+
+PRESETS: dict[str, dict] = {
+    "paper": {},
+    # The pieces whose one-piece ablation (paper preset + that piece, seed 0, 500 episodes)
+    # beat the paper preset's best validation check: frame stacking (mean validation SPL
+    # 0.650 vs 0.568) and soft target updates (0.572); README, "DQN ablation".
+    "best": {"frame_stack": 4, "target_update": "soft", "tau": 0.005},
+}
+"""Named starting points of ``mjnav train --preset``: DQNConfig fields that differ
+from the defaults. ``paper`` is the defaults: Table 1, plus the choices it leaves
+open (each field's docstring says which). ``best`` is the combination measured
+best on the validation sets (README, "DQN ablation")."""
+
+
+def preset_config(name: str, **overrides) -> DQNConfig:
+    """The DQNConfig of preset ``name`` with ``overrides`` on top (not yet validated)."""
+    if name not in PRESETS:
+        raise MjnavError(f"unknown preset {name!r}; valid presets: {', '.join(PRESETS)}")
+    return DQNConfig(**{**PRESETS[name], **overrides})
+
+
+def world_tiers(cfg: DQNConfig) -> list[str]:
+    """The tier of each of the ``cfg.num_envs`` training worlds (``all``: tier i mod 3)."""
+    if cfg.tier == "all":
+        names = tuple(TIERS)
+        return [names[i % len(names)] for i in range(cfg.num_envs)]
+    return [cfg.tier] * cfg.num_envs
 
 
 def config_field_docs() -> dict[str, str]:

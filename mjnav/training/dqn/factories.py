@@ -24,30 +24,47 @@ from tensordict.nn import TensorDictSequential
 with warnings.catch_warnings():
     warnings.simplefilter("ignore", DeprecationWarning)
     from torchrl.collectors import AsyncCollector, Collector
-from torchrl.data import Categorical, LazyTensorStorage, TensorDictReplayBuffer
+from torchrl.data import (Categorical, LazyTensorStorage, TensorDictPrioritizedReplayBuffer,
+                          TensorDictReplayBuffer)
+from torchrl.data.postprocs import MultiStep
+from torchrl.envs import CatFrames, EnvBase, RewardScaling, TransformedEnv
 from torchrl.envs.utils import ExplorationType
 from torchrl.modules import EGreedyModule, QValueActor
-from torchrl.objectives import DQNLoss, HardUpdate
+from torchrl.objectives import DQNLoss, HardUpdate, SoftUpdate
+from torchrl.objectives.utils import TargetNetUpdater
 
 from mjnav.agents.dqn import make_actor, make_q_network
 from mjnav.envs.torchrl_env import NavigationEnv, make_torchrl_env
+from mjnav.errors import MjnavError
 from mjnav.tasks.spaces import N_ACTIONS
-from mjnav.training.dqn.config import DQNConfig
+from mjnav.training.dqn.config import DQNConfig, world_tiers
 from mjnav.training.dqn.learner import Learner
 
 BUFFER_KEYS = ("observation", "action", ("next", "observation"), ("next", "reward"),
                ("next", "done"), ("next", "terminated"), ("next", "truncated"))
 """Keys the learner needs. The 360-beam scan and the bookkeeping keys stay out of
 the replay buffer (they would make 50k transitions ~150 MB instead of ~6 MB)."""
+DONE_KEYS = (("next", "done"), ("next", "terminated"), ("next", "truncated"))
 
 
-def make_env_factory(cfg: DQNConfig, seed: int) -> Callable[[], NavigationEnv]:
+def make_training_env(tiers: tuple[str, ...], seed: int, max_steps: int, frame_stack: int) -> EnvBase:
+    """The training env: one world per entry of ``tiers`` (world streams seeded by
+    ``seed``), under TorchRL's ``CatFrames`` when ``frame_stack > 1``."""
+    tier = tiers[0] if len(set(tiers)) == 1 else tiers
+    env = make_torchrl_env(tier, seed=seed, num_envs=len(tiers), max_steps=max_steps)
+    if frame_stack == 1:
+        return env
+    return TransformedEnv(env, CatFrames(N=frame_stack, dim=-1, in_keys=["observation"]))
+
+
+def make_env_factory(cfg: DQNConfig, seed: int) -> Callable[[], EnvBase]:
     """A picklable factory of the training env: ``cfg.num_envs`` worlds of ``cfg.tier``
-    in one TorchRL env whose world streams are seeded by ``seed``."""
-    return functools.partial(make_torchrl_env, cfg.tier, seed=seed, num_envs=cfg.num_envs, max_steps=cfg.max_steps)
+    (``all``: a mixture, see ``config.world_tiers``) in one TorchRL env whose world
+    streams are seeded by ``seed``."""
+    return functools.partial(make_training_env, tuple(world_tiers(cfg)), seed, cfg.max_steps, cfg.frame_stack)
 
 
-def make_env(cfg: DQNConfig) -> NavigationEnv:
+def make_env(cfg: DQNConfig) -> EnvBase:
     """The training env of a synchronous run, seeded by ``cfg.seed``."""
     return make_env_factory(cfg, cfg.seed)()
 
@@ -112,17 +129,67 @@ def make_collector(cfg: DQNConfig, parts: "DQNParts", frames: int = 0):
 
 
 def make_replay_buffer(cfg: DQNConfig) -> TensorDictReplayBuffer:
-    """Uniform replay over ``LazyTensorStorage(cfg.buffer_size)``, mini-batches of ``cfg.batch_size``."""
-    return TensorDictReplayBuffer(storage=LazyTensorStorage(cfg.buffer_size), batch_size=cfg.batch_size)
+    """Replay over ``LazyTensorStorage(cfg.buffer_size)``, mini-batches of ``cfg.batch_size``:
+    uniform, or prioritised by the loss's ``td_error`` (``cfg.prioritized``, TorchRL's
+    ``TensorDictPrioritizedReplayBuffer`` with ``cfg.per_alpha`` and ``cfg.per_beta``)."""
+    storage = LazyTensorStorage(cfg.buffer_size)
+    if cfg.prioritized:
+        try:
+            return TensorDictPrioritizedReplayBuffer(alpha=cfg.per_alpha, beta=cfg.per_beta, storage=storage,
+                                                     batch_size=cfg.batch_size, priority_key="td_error")
+        except RuntimeError:  # the sum tree lives in TorchRL's C++ extension
+            raise MjnavError(f"prioritized replay is not available here: TorchRL's sampler needs its C++ "
+                             f"extension, which does not load with torch {torch.__version__}") from None
+    return TensorDictReplayBuffer(storage=storage, batch_size=cfg.batch_size)
 
 
-def make_loss(cfg: DQNConfig, actor: QValueActor) -> tuple[DQNLoss, HardUpdate]:
-    """``DQNLoss`` (squared error, target network, discount ``cfg.gamma``) and the
-    ``HardUpdate`` that copies the target every ``cfg.target_update_interval`` updates."""
-    loss = DQNLoss(actor, loss_function="l2", delay_value=True, action_space=action_spec())
+def make_loss(cfg: DQNConfig, actor: QValueActor) -> tuple[DQNLoss, TargetNetUpdater]:
+    """``DQNLoss`` (``cfg.loss_function``, target network, Double DQN when
+    ``cfg.double_dqn``, discount ``cfg.gamma``) and its target updater: ``HardUpdate``
+    every ``cfg.target_update_interval`` updates, or ``SoftUpdate`` with ``cfg.tau``."""
+    loss = DQNLoss(actor, loss_function=cfg.loss_function, delay_value=True, double_dqn=cfg.double_dqn,
+                   action_space=action_spec())
     loss.make_value_estimator(gamma=cfg.gamma)
-    target_updater = HardUpdate(loss, value_network_update_interval=cfg.target_update_interval)
+    if cfg.target_update == "soft":
+        target_updater = SoftUpdate(loss, tau=cfg.tau)
+    else:
+        target_updater = HardUpdate(loss, value_network_update_interval=cfg.target_update_interval)
     return loss, target_updater
+
+
+class ReplayPreprocessing:
+    """What happens to a collected batch (world, time) before the replay buffer:
+    TorchRL's ``MultiStep`` (``cfg.n_steps > 1``), then ``RewardScaling``
+    (``cfg.reward_scale != 1``), then the learner's keys, flattened.
+
+    ``MultiStep`` sums up to n discounted rewards within the batch, moves ``next``
+    to the observation n steps on (fewer at an episode's end or the batch's end)
+    and records ``steps_to_next_obs``, from which the TD(0) estimator discounts by
+    gamma**steps. It leaves the done flags at the first step, though, so a window
+    that runs into a terminal step would bootstrap from the terminal observation;
+    the flags are therefore taken from the window's last step (a unit test checks
+    the target).
+    """
+
+    def __init__(self, cfg: DQNConfig):
+        self.multi_step = MultiStep(gamma=cfg.gamma, n_steps=cfg.n_steps) if cfg.n_steps > 1 else None
+        self.scaling = (RewardScaling(loc=0.0, scale=cfg.reward_scale, in_keys=[("next", "reward")])
+                        if cfg.reward_scale != 1.0 else None)
+        self.keys = BUFFER_KEYS + (("steps_to_next_obs",) if self.multi_step is not None else ())
+
+    def __call__(self, batch):
+        """The flat replay transitions of ``batch`` (world, time)."""
+        batch = batch.select(*BUFFER_KEYS)
+        if self.multi_step is not None:
+            done_flags = {key: batch.get(key) for key in DONE_KEYS}
+            batch = self.multi_step(batch)
+            steps = batch.get("steps_to_next_obs")
+            last = (torch.arange(steps.shape[-1]) + steps - 1).unsqueeze(-1)
+            for key, flag in done_flags.items():
+                batch.set(key, flag.gather(1, last))
+        if self.scaling is not None:
+            batch = self.scaling(batch)
+        return batch.select(*self.keys).reshape(-1)
 
 
 def make_optimizer(cfg: DQNConfig, loss: DQNLoss) -> torch.optim.Adam:
@@ -140,10 +207,11 @@ class DQNParts:
     exploration: EGreedyModule
     policy: TensorDictSequential
     loss: DQNLoss
-    target_updater: HardUpdate
+    target_updater: TargetNetUpdater
     optimizer: torch.optim.Adam
     buffer: TensorDictReplayBuffer
     learner: Learner
+    preprocessing: ReplayPreprocessing
 
 
 def make_parts(cfg: DQNConfig) -> DQNParts:
@@ -151,11 +219,13 @@ def make_parts(cfg: DQNConfig) -> DQNParts:
     order fixes which random numbers initialise the Q-network)."""
     torch.manual_seed(cfg.seed)
     env = make_env(cfg) if cfg.collector == "sync" else None
-    actor = make_actor(make_q_network(cfg.hidden))
+    actor = make_actor(make_q_network(cfg.hidden, cfg.frame_stack))
     exploration = make_exploration(cfg)
     policy = make_timed_policy(actor, exploration)
     loss, target_updater = make_loss(cfg, actor)
     optimizer = make_optimizer(cfg, loss)
     buffer = make_replay_buffer(cfg)
-    learner = Learner(loss, target_updater, optimizer, buffer, cfg.batch_size, compile=cfg.compile)
-    return DQNParts(env, actor, exploration, policy, loss, target_updater, optimizer, buffer, learner)
+    learner = Learner(loss, target_updater, optimizer, buffer, cfg.batch_size, compile=cfg.compile,
+                      grad_clip=cfg.grad_clip, prioritized=cfg.prioritized)
+    return DQNParts(env, actor, exploration, policy, loss, target_updater, optimizer, buffer, learner,
+                    ReplayPreprocessing(cfg))

@@ -21,14 +21,15 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
+from mjnav.agents.dqn import FrameStackPolicy
 from mjnav.io import write_bytes_atomic
 from mjnav.sim.tiers import get_tier
 from mjnav.training.dqn.bookkeeping import EpisodeCounter
 from mjnav.training.dqn.checkpoint import (Progress, open_run, policy_weights, restore_trainer_state, save_atomic,
                                            trainer_state)
-from mjnav.training.dqn.config import DQNConfig, epsilon_after
+from mjnav.training.dqn.config import DQNConfig, epsilon_after, world_tiers
 from mjnav.training.dqn.curves import plot_curve
-from mjnav.training.dqn.factories import BUFFER_KEYS, DQNParts, make_collector, make_parts
+from mjnav.training.dqn.factories import DQNParts, make_collector, make_parts
 from mjnav.training.dqn.logs import make_logger, truncate_scalar_logs
 from mjnav.training.dqn.validation import Validator
 
@@ -59,15 +60,21 @@ def train(cfg: DQNConfig | None = None, out_dir: "str | Path | None" = None, res
     _write_json(run_dir / "config.json", cfg.to_dict())
     parts = make_parts(cfg)
     state = Progress()
+    torch_rng = None
     if ckpt is not None:
         state = restore_trainer_state(ckpt, parts)
+        torch_rng = ckpt["torch_rng"]
         truncate_scalar_logs(run_dir / "log", state.episodes)
         del ckpt  # the replay buffer's copy is large
     logger = make_logger(cfg.logger, run_dir / "log")
     validator = Validator(cfg.eval_tiers, cfg.eval_episodes) if cfg.eval_episodes > 0 else None
     collector = make_collector(cfg, parts, frames=state.frames)
+    if torch_rng is not None:
+        # Building a collector draws random numbers (a probe of the policy), as it did
+        # at the start of the run: restore the stream as the checkpoint left it.
+        torch.set_rng_state(torch_rng)
     timing = {"collect": 0.0, "learner": 0.0, "weight_push": 0.0, "validation": 0.0, "other": 0.0}
-    counter = EpisodeCounter(cfg, get_tier(cfg.tier))
+    counter = EpisodeCounter(cfg, [get_tier(tier) for tier in world_tiers(cfg)])
     start_frames, wall_base = state.frames, state.wall_s
     sim_start = parts.env.sim_seconds if parts.env is not None else None  # the collector's constructor reset the worlds
     wall_start = time.perf_counter()
@@ -85,8 +92,8 @@ def train(cfg: DQNConfig | None = None, out_dir: "str | Path | None" = None, res
             timing["collect"] += time.perf_counter() - t0
             frames = batch.numel()
             state.frames += frames
-            parts.buffer.extend(batch.select(*BUFFER_KEYS).reshape(-1))
             eval_due, ckpt_due = counter.count(batch["next"], state, float(parts.exploration.eps), logger, bar)
+            parts.buffer.extend(parts.preprocessing(batch))
             t0 = time.perf_counter()
             if len(parts.buffer) >= max(cfg.learning_starts, cfg.batch_size):
                 state.update_credit += cfg.utd_ratio * frames
@@ -159,9 +166,14 @@ def _learn(parts: DQNParts, state: Progress, n_updates: int) -> float:
     return float(last) if last is not None else math.nan
 
 
+def make_training_policy(actor, frame_stack: int):
+    """The training actor as run_episode drives it: stacked like CatFrames when ``frame_stack > 1``."""
+    return actor if frame_stack == 1 else FrameStackPolicy(actor, frame_stack)
+
+
 def _validate(validator, cfg, parts, state, logger, run_dir: Path, postfix: dict) -> None:
     """Validate, log SR/SPL per tier, and keep the weights of the best mean SPL in ``best.pt``."""
-    results = validator.run(parts.actor)
+    results = validator.run(make_training_policy(parts.actor, cfg.frame_stack))
     state.history["validation"].append({"episode": state.episodes, "tiers": results})
     for tier, (sr, tier_spl) in results.items():
         logger.log_scalar(f"val_{tier}_sr", sr, step=state.episodes)

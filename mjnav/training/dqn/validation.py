@@ -1,7 +1,9 @@
 """Greedy validation while training, on the validation worlds of several tiers.
 
-The worlds are :func:`mjnav.eval.episodes.validation_seeds` (disjoint from the
-training seeds and from the held-out benchmark sets); episodes run through
+The worlds are the first episodes of each tier's published validation set
+(``eval/episode_sets/<tier>-<version>.validation.json``, fingerprinted like the
+held-out sets, from seeds disjoint from training and from the held-out benchmark
+sets, which training never reads); episodes run through
 :func:`mjnav.eval.rollout.run_episode` and are scored by :mod:`mjnav.eval.metrics`,
 exactly as the benchmark scores them.
 """
@@ -9,7 +11,7 @@ exactly as the benchmark scores them.
 from __future__ import annotations
 
 from mjnav.envs.dm import make_env
-from mjnav.eval.episodes import validation_seeds
+from mjnav.eval.episodes import load_episode_set
 from mjnav.eval.metrics import spl, success_rate
 from mjnav.eval.rollout import run_episode
 
@@ -18,14 +20,14 @@ class Validator:
     """Greedy evaluation of a policy on fixed validation worlds of several tiers."""
 
     def __init__(self, tiers, episodes: int):
-        """One env per tier over its first ``episodes`` validation worlds."""
+        """One env per tier over its first ``episodes`` validation worlds (fingerprints checked)."""
         self.episodes = episodes
+        self.sets = {tier: load_episode_set(tier, episodes, split="validation") for tier in tiers}
         # world_seeds cycle, so every round replays the same worlds.
-        self._envs = {tier: make_env(tier, seed=0, world_seeds=validation_seeds(tier, episodes))
-                      for tier in tiers}
+        self._envs = {tier: make_env(tier, seed=0, world_seeds=list(s.seeds)) for tier, s in self.sets.items()}
 
     def run(self, actor) -> dict[str, tuple[float, float]]:
-        """{tier: (success rate as a fraction, SPL)} of ``actor``, in eval mode for the run."""
+        """{tier: (success rate as a fraction, SPL)} of the policy ``actor``, in eval mode for the run."""
         was_training = actor.training
         actor.eval()
         try:

@@ -1,0 +1,174 @@
+"""The DQN experiments of README ("DQN: presets, ablation, seeds"): train them, resume
+them, and tabulate their validation scores.
+
+Every run is ``mjnav train --agent dqn`` on medium (the paper's setting) unless its
+flags say otherwise, seed given by its name, into ``<root>/<name>``; a run that
+already has a checkpoint is resumed, so killing this script loses at most the
+episodes since each run's last checkpoint.
+
+    python scripts/dqn_experiments.py run --runs paper-s0,double-s0 --parallel 2
+    python scripts/dqn_experiments.py table            # markdown, validation only
+    python scripts/dqn_experiments.py heldout --runs paper-s0,paper-s1,paper-s2   # once, at the end
+
+Selection uses the validation sets only (each run's best.pt is its best mean
+validation SPL); the held-out sets are read by ``mjnav bench`` alone.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import torch
+
+PIECES = {
+    "paper": [],
+    "double": ["--double-dqn", "true"],
+    "huber": ["--loss-function", "smooth_l1"],
+    "clip": ["--grad-clip", "10"],
+    "nstep": ["--n-steps", "3"],
+    "soft": ["--target-update", "soft", "--tau", "0.005"],
+    "scale": ["--reward-scale", "0.01"],
+    "stack": ["--frame-stack", "4"],
+    "mix": ["--tier", "all"],
+    "lr": ["--lr", "3e-4"],
+    "best": ["--preset", "best"],
+    "combo": ["--double-dqn", "true", "--loss-function", "smooth_l1", "--grad-clip", "10", "--n-steps", "3",
+              "--reward-scale", "0.01", "--frame-stack", "4"],
+}
+"""Run family -> its flags beside ``--agent dqn`` (paper preset unless it says otherwise)."""
+
+
+def flags_of(name: str) -> list[str]:
+    """``family-sSEED`` -> the flags of ``mjnav train``."""
+    family, _, seed = name.rpartition("-s")
+    if family not in PIECES or not seed.isdigit():
+        raise SystemExit(f"run names look like <family>-s<seed>, family one of {', '.join(PIECES)}; got {name!r}")
+    flags = list(PIECES[family])
+    if "--tier" not in flags:
+        flags += ["--tier", "medium"]
+    return flags + ["--seed", seed]
+
+
+def command(root: Path, name: str, episodes: "int | None" = None) -> list[str]:
+    out = root / name
+    base = [str(Path(sys.executable).parent / "mjnav"), "train", "--agent", "dqn", "--no-progress"]
+    if (out / "checkpoint" / "last.pt").exists():
+        return base + ["--resume", str(out)]
+    return base + flags_of(name) + (["--episodes", str(episodes)] if episodes else []) + ["--out", str(out)]
+
+
+def run(root: Path, names: list[str], parallel: int, episodes: "int | None" = None) -> None:
+    root.mkdir(parents=True, exist_ok=True)
+    pending, active = list(names), {}
+    while pending or active:
+        while pending and len(active) < parallel:
+            name = pending.pop(0)
+            log = open(root / f"{name}.log", "a")
+            cmd = command(root, name, episodes)
+            print(f"[{time.strftime('%H:%M:%S')}] start {name}: {' '.join(cmd[1:])}", flush=True)
+            active[name] = (subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT), log)
+        time.sleep(5)
+        for name, (proc, log) in list(active.items()):
+            if proc.poll() is not None:
+                log.close()
+                print(f"[{time.strftime('%H:%M:%S')}] done {name}: exit {proc.returncode}", flush=True)
+                del active[name]
+
+
+def _mean_spl(tiers: dict) -> float:
+    return sum(v[1] for v in tiers.values()) / len(tiers)
+
+
+def table(root: Path, names: list[str], upto: "int | None" = None) -> str:
+    """Validation scores of each run: the best check (what best.pt selects) and the
+    mean over all checks (steadiness), counting only checks at or before ``upto``."""
+    rows = ["| run | flags | best check: episode | low SR / SPL | medium SR / SPL | high SR / SPL | mean SPL "
+            "| mean SPL over checks |", "|---|---|---|---|---|---|---|---|"]
+    for name in names or sorted(p.parent.parent.name for p in root.glob("*/checkpoint/last.pt")):
+        path = root / name / "checkpoint" / "last.pt"
+        if not path.exists():
+            continue
+        last = torch.load(path, map_location="cpu", weights_only=False)
+        checks = [v for v in last["history"]["validation"] if upto is None or v["episode"] <= upto]
+        if not checks:
+            continue
+        best = max(checks, key=lambda v: _mean_spl(v["tiers"]))
+        val = best["tiers"]
+        cells = [f"{100 * val[t][0]:.0f} / {val[t][1]:.2f}" for t in ("low", "medium", "high")]
+        steady = sum(_mean_spl(v["tiers"]) for v in checks) / len(checks)
+        family = name.rpartition("-s")[0]
+        flags = " ".join(PIECES.get(family, [])) or "(paper preset)"
+        rows.append(f"| {name} | `{flags}` | {best['episode']} | {' | '.join(cells)} | {_mean_spl(val):.3f} "
+                    f"| {steady:.3f} ({len(checks)}) |")
+    return "\n".join(rows)
+
+
+def heldout(root: Path, names: list[str], workers: int) -> str:
+    """Score each run's best.pt once on the held-out sets (``mjnav bench --tier all``),
+    then tabulate per family the mean over seeds with a 95 % t interval across seeds."""
+    from mjnav.eval.metrics import across_seeds
+
+    mjnav = str(Path(sys.executable).parent / "mjnav")
+    scores: dict[str, dict[str, list]] = {}
+    for name in names:
+        out = root / name / "heldout.json"
+        if not out.exists():
+            agent = f"dqn@{root / name / 'checkpoint' / 'best.pt'}"
+            subprocess.run([mjnav, "bench", "--tier", "all", "--agents", agent, "--workers", str(workers),
+                            "--json", str(out), "--no-progress"], check=True, stdout=subprocess.DEVNULL)
+        doc = json.loads(out.read_text())
+        family = scores.setdefault(name.rpartition("-s")[0], {})
+        for tier, t in doc["tiers"].items():
+            (m,) = t["agents"].values()
+            family.setdefault(tier, []).append((m["success_rate"], m["spl"], name))
+    rows = ["| DQN preset (seeds) | low SR % / SPL | medium SR % / SPL | high SR % / SPL |", "|---|---|---|---|"]
+    for family, tiers in scores.items():
+        cells = []
+        for tier in ("low", "medium", "high"):
+            values = tiers.get(tier, [])
+            if len(values) < 2:
+                cells.append(" / ".join(f"{v[0]:.1f} / {v[1]:.2f}" for v in values) or "-")
+                continue
+            sr, lo, hi = across_seeds([v[0] for v in values])
+            spl, slo, shi = across_seeds([v[1] for v in values])
+            cells.append(f"{sr:.1f} [{lo:.1f}, {hi:.1f}] / {spl:.2f} [{slo:.2f}, {shi:.2f}]")
+        seeds = ", ".join(v[2].rpartition("-s")[2] for v in tiers.get("low", []))
+        rows.append(f"| {family} ({seeds}) | {' | '.join(cells)} |")
+    per_seed = ["", "| run | low SR / SPL | medium SR / SPL | high SR / SPL |", "|---|---|---|---|"]
+    for family, tiers in scores.items():
+        for i, (name) in enumerate(v[2] for v in tiers["low"]):
+            per_seed.append(f"| {name} | " + " | ".join(f"{tiers[t][i][0]:.1f} / {tiers[t][i][1]:.2f}"
+                                                      for t in ("low", "medium", "high")) + " |")
+    return "\n".join(rows + per_seed)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("action", choices=("run", "table", "flags", "heldout"))
+    parser.add_argument("--workers", type=int, default=2, help="heldout: bench worker processes")
+    parser.add_argument("--runs", default="", help="comma-separated run names, e.g. paper-s0,double-s0")
+    parser.add_argument("--parallel", type=int, default=1)
+    parser.add_argument("--root", default="runs/experiments")
+    parser.add_argument("--episodes", type=int, default=None, help="episodes of new runs (default: the preset's)")
+    parser.add_argument("--upto", type=int, default=None, help="table: only checks at or before this episode")
+    args = parser.parse_args()
+    root = Path(args.root)
+    names = [n for n in args.runs.split(",") if n]
+    if args.action == "run":
+        run(root, names, args.parallel, args.episodes)
+    elif args.action == "heldout":
+        print(heldout(root, names, args.workers))
+    elif args.action == "flags":
+        for name in names:
+            print(name, " ".join(flags_of(name)))
+    else:
+        print(table(root, names, args.upto))
+
+
+if __name__ == "__main__":
+    main()
