@@ -72,10 +72,13 @@ class FrameStackPolicy(TensorDictModuleBase):
     def forward(self, tensordict):
         """Push ``observation`` into the window and act on the stacked window."""
         state = tensordict["observation"]
-        if self._window is None:
-            self._window = state.repeat(self.k)
+        if self._window is None or self._window.shape[:-1] != state.shape[:-1]:
+            if self._window is not None:
+                raise MjnavError(f"FrameStackPolicy got observations of batch shape {tuple(state.shape[:-1])} "
+                                 f"after {tuple(self._window.shape[:-1])}; call reset_episode between episodes")
+            self._window = state.repeat(*([1] * (state.ndim - 1)), self.k)
         else:
-            self._window = torch.cat([self._window[state.shape[-1]:], state])
+            self._window = torch.cat([self._window[..., state.shape[-1]:], state], dim=-1)
         tensordict.set("observation", self._window)
         tensordict = self.actor(tensordict)
         tensordict.set("observation", state)

@@ -148,6 +148,8 @@ def test_shipped_weights_load_and_act(tier):
     policy = dqn.load_policy(tier)
     out = policy(TensorDict({"observation": torch.zeros(12)}, batch_size=[]))
     assert out["action"].shape == () and 0 <= int(out["action"]) < 4
+    if hasattr(policy, "reset_episode"):  # a frame-stacking policy keeps one window per episode
+        policy.reset_episode({})
     batch = policy(TensorDict({"observation": torch.rand(5, 12)}, batch_size=[5]))
     assert batch["action"].shape == (5,)
 

@@ -118,8 +118,10 @@ def test_tiny_run_is_reproducible_and_resumes(tmp_path):
     assert not [p for p in a.rglob("*") if p.name.startswith(".")], "no temp file is left behind"
 
 
-def test_cli_dqn_refuses_tier_all_in_one_line(tmp_path, capsys):
-    assert main(["train", "--agent", "dqn", "--tier", "all", "--out", str(tmp_path / "run"), "--no-progress"]) == 2
-    err = [line for line in capsys.readouterr().err.splitlines() if "GLFW" not in line and line.strip()]
-    assert len(err) == 1 and "DQN trains on one tier for now" in err[0]
-    assert not (tmp_path / "run").exists()
+def test_cli_dqn_tier_all_trains_on_the_tier_mixture(tmp_path):
+    run = tmp_path / "run"
+    assert main(["train", "--agent", "dqn", "--tier", "all", "--episodes", "2", "--max-steps", "10", "--num-envs", "3",
+                 "--frames-per-batch", "3", "--learning-starts", "0", "--batch-size", "4", "--eval-episodes", "0",
+                 "--collector", "sync", "--compile", "false", "--out", str(run), "--no-progress"]) == 0
+    assert json.loads((run / "config.json").read_text())["tier"] == "all"
+    assert [s for s, _ in read_scalar_log(run, "return")] == [1, 2]

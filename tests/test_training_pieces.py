@@ -247,3 +247,20 @@ def test_bad_piece_flags_are_one_line_errors(tmp_path, capsys, flags, message):
     assert main(["train", "--agent", "dqn", "--episodes", "1", "--out", str(tmp_path / "r"), *flags]) == 2
     err = capsys.readouterr().err
     assert message in err and "Traceback" not in err
+
+
+def test_frame_stack_policy_stacks_batches_and_refuses_a_changed_batch_shape():
+    seen = []
+
+    def spy(td):
+        seen.append(td["observation"].clone())
+        td.set("action", torch.zeros(td.batch_size, dtype=torch.int64))
+        return td
+
+    policy = FrameStackPolicy(spy, 2)
+    first, second = torch.rand(5, STATE_SIZE), torch.rand(5, STATE_SIZE)
+    policy(TensorDict({"observation": first}, [5]))
+    policy(TensorDict({"observation": second}, [5]))
+    assert torch.equal(seen[0], torch.cat([first, first], -1)) and torch.equal(seen[1], torch.cat([first, second], -1))
+    with pytest.raises(MjnavError, match="call reset_episode"):
+        policy(TensorDict({"observation": torch.rand(STATE_SIZE)}, []))
