@@ -8,11 +8,14 @@ written atomically; spec overrides are checked before MuJoCo sees them.
 from __future__ import annotations
 
 import errno
+import json
 import os
+import pathlib
 import shutil
 import signal
 import subprocess
 import sys
+import tempfile
 import textwrap
 import threading
 import time
@@ -488,3 +491,22 @@ def test_perf_with_too_many_beams_fails_fast(capsys, monkeypatch):
     monkeypatch.setattr(mjnav.envs.dm, "Navigate", lambda *a, **k: pytest.fail("the task was built"))
     rc, _, err = run_cli(capsys, "perf", "--tier", "low", "--beams", "100000")
     one_line_error(rc, err, "lidar.beams must be in [8, 3600], got 100000")
+
+
+def test_a_json_write_that_fails_after_the_bench_saves_the_results_elsewhere(tmp_path, capsys, monkeypatch):
+    real_write = mjnav.commands.bench.bench.write_json_atomic
+    target = tmp_path / "out.json"
+
+    def disk_full(path, document, flag="--json"):
+        if pathlib.Path(path) == target:
+            raise MjnavError(f"{flag} {path}: [Errno 28] No space left on device")
+        return real_write(path, document, flag)
+
+    monkeypatch.setattr(mjnav.commands.bench.bench, "write_json_atomic", disk_full)
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path / "rescue"))
+    (tmp_path / "rescue").mkdir()
+    rc, out, err = run_cli(capsys, "bench", "--tier", "low", "--agents", "astar", "--episodes", "1",
+                           "--json", str(target), "--no-progress")
+    one_line_error(rc, err, "No space left on device", "the results were saved to")
+    (rescued,) = (tmp_path / "rescue").glob("mjnav-bench-*.json")
+    assert json.loads(rescued.read_text())["agents"] == ["astar"]

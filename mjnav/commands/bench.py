@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import os
 import sys
+import tempfile
 import time
 
 import torch
@@ -97,7 +99,7 @@ def run(args) -> int:
         print(bench.format_tier_success_table(document))
         print()
     if json_path is not None:
-        print(f"results: {bench.write_json_atomic(json_path, document, '--json')}")
+        print(f"results: {_write_results(json_path, document)}")
     if plot_path is not None:
         print(f"plot: {bench.plot_results(document, plot_path, '--plot')}")
     if n_videos:
@@ -105,6 +107,22 @@ def run(args) -> int:
     print(f"mjnav bench: {len(agents)} agent(s) x {sum(d['episodes'] for d in document['tiers'].values())} "
           f"episodes in {time.time() - started:.1f} s with {workers} worker(s)")
     return 0
+
+
+def _write_results(json_path, document: dict):
+    """Write the JSON; if that fails after the episodes ran (a disk that filled up, a
+    directory removed meanwhile), save it in the system's temporary folder instead and
+    say where in the one-line error, so that no bench is lost to a write."""
+    try:
+        return bench.write_json_atomic(json_path, document, "--json")
+    except MjnavError as e:
+        try:
+            fd, rescue = tempfile.mkstemp(prefix="mjnav-bench-", suffix=".json")
+            os.close(fd)
+            bench.write_json_atomic(rescue, document, None)
+        except (OSError, MjnavError):
+            raise MjnavError(f"{e}; the results are only in the tables printed above") from None
+        raise MjnavError(f"{e}; the results were saved to {rescue} instead") from None
 
 
 def _record_videos(args, document, tiers, agents) -> None:

@@ -204,5 +204,6 @@ def format_report(result: dict) -> str:
         lines.append(f"training at utd 1, {mode}: {t['steady_frames_per_s']:.0f} frames/s after warm-up "
                      f"({t['frames']} frames in {t['wall_s']:.1f} s = {t['frames_per_s']:.0f} frames/s overall)")
     r = result["resets"]
-    lines.append(f"reset: {r['reset_ms']:.1f} ms per env.reset(), {r['world_generation_ms']:.1f} ms per world generation")
+    lines.append(f"reset: {r['reset_ms']:.1f} ms per env.reset(), "
+                 f"{r['world_generation_ms']:.1f} ms per world generation")
     return "\n".join(lines)
