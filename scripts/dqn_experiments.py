@@ -36,6 +36,8 @@ PIECES = {
     "stack": ["--frame-stack", "4"],
     "mix": ["--tier", "all"],
     "lr": ["--lr", "3e-4"],
+    "best-gamma99": ["--preset", "best", "--gamma", "0.99"],
+    "best-lr3e4": ["--preset", "best", "--lr", "3e-4"],
     "best": ["--preset", "best"],
     "combo": ["--double-dqn", "true", "--loss-function", "smooth_l1", "--grad-clip", "10", "--n-steps", "3",
               "--reward-scale", "0.01", "--frame-stack", "4"],
