@@ -85,11 +85,14 @@ class FrameStackPolicy(TensorDictModuleBase):
         return tensordict
 
 
+def with_frame_stack(actor: QValueActor, frame_stack: int):
+    """``actor`` as run_episode drives it: itself, or a :class:`FrameStackPolicy` over it."""
+    return actor if frame_stack == 1 else FrameStackPolicy(actor, frame_stack)
+
+
 def make_policy(q_network: nn.Module, frame_stack: int = 1):
-    """The greedy policy for run_episode: the actor itself, or a :class:`FrameStackPolicy` over it."""
-    actor = make_actor(q_network)
-    actor.eval()
-    return actor if frame_stack == 1 else FrameStackPolicy(actor, frame_stack).eval()
+    """The greedy policy of ``q_network`` for run_episode, in eval mode."""
+    return with_frame_stack(make_actor(q_network), frame_stack).eval()
 
 
 def q_network_of(actor) -> nn.Module:
@@ -145,4 +148,4 @@ def load_policy(tier: str) -> QValueActor:
 
 
 __all__ = ["WEIGHTS_DIR", "WEIGHTS_FORMAT", "WEIGHTS_MANIFEST", "FrameStackPolicy", "load_policy", "make_actor",
-           "make_policy", "make_q_network", "policy_from_weights", "q_network_of"]
+           "make_policy", "make_q_network", "policy_from_weights", "q_network_of", "with_frame_stack"]

@@ -21,7 +21,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from mjnav.agents.dqn import FrameStackPolicy
+from mjnav.agents.dqn import with_frame_stack
 from mjnav.io import write_bytes_atomic
 from mjnav.sim.tiers import get_tier
 from mjnav.training.dqn.bookkeeping import EpisodeCounter
@@ -166,14 +166,9 @@ def _learn(parts: DQNParts, state: Progress, n_updates: int) -> float:
     return float(last) if last is not None else math.nan
 
 
-def make_training_policy(actor, frame_stack: int):
-    """The training actor as run_episode drives it: stacked like CatFrames when ``frame_stack > 1``."""
-    return actor if frame_stack == 1 else FrameStackPolicy(actor, frame_stack)
-
-
 def _validate(validator, cfg, parts, state, logger, run_dir: Path, postfix: dict) -> None:
     """Validate, log SR/SPL per tier, and keep the weights of the best mean SPL in ``best.pt``."""
-    results = validator.run(make_training_policy(parts.actor, cfg.frame_stack))
+    results = validator.run(with_frame_stack(parts.actor, cfg.frame_stack))
     state.history["validation"].append({"episode": state.episodes, "tiers": results})
     for tier, (sr, tier_spl) in results.items():
         logger.log_scalar(f"val_{tier}_sr", sr, step=state.episodes)
