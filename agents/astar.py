@@ -3,7 +3,9 @@
 At each reset the agent receives the episode's static map (walls, static
 obstacles, passage walls; not the movers) and plans with
 :func:`mjnav.sim.planning.shortest_path`, the same routine that gives SPL's L_i. It
-tries a generous inflation radius first and falls back towards the robot's
+plans on the map's traversability cost where the tier has one (v2 terrain:
+untraversable ground is in the map; slopes, rough and slippery ground cost more
+per metre), and tries a generous inflation radius first and falls back towards the robot's
 footprint radius, so that the path keeps a margin wherever the map allows one.
 
 It follows the waypoints with the four discrete actions: turn in place while the
@@ -100,7 +102,7 @@ class AStarAgent(DiscretePolicy):
                 if start is None:
                     continue
                 prefix = xy
-            path = shortest_path(static_map, start, goal, radius)
+            path = shortest_path(static_map, start, goal, radius, use_cost=True)
             if path is not None:
                 if prefix is not None:
                     path = np.concatenate([prefix[None], path])
@@ -228,7 +230,7 @@ def map_with_discs(static_map: StaticMap, centres, radius: float) -> StaticMap:
         cc = np.clip(c + dj, 0, m.shape[1] - 1)
         occ[rr, cc] = True
     clearance = (ndimage.distance_transform_edt(~occ) * m.cell_size).astype(np.float32)
-    return StaticMap(occupancy=occ, clearance=clearance, cell_size=m.cell_size, origin=m.origin)
+    return StaticMap(occupancy=occ, clearance=clearance, cell_size=m.cell_size, origin=m.origin, cost=m.cost)
 
 
 def make_policy(tier: str | None = None) -> AStarAgent:

@@ -25,7 +25,7 @@ from torchrl.data import Categorical
 from torchrl.modules import MLP, QValueActor
 
 from mjnav.errors import MjnavError
-from mjnav.sim.tiers import TIERS
+from mjnav.sim.tiers import resolve_tier
 from mjnav.tasks.spaces import N_ACTIONS, STATE_SIZE
 
 WEIGHTS_FORMAT = "mjnav-dqn-weights-v1"
@@ -135,8 +135,7 @@ def load_policy(tier: str) -> QValueActor:
     Which weights serve which tier is recorded in ``agents/weights/dqn.json``.
     Raises MjnavError for an unknown tier or missing/corrupt weights.
     """
-    if tier not in TIERS:
-        raise MjnavError(f"unknown tier {tier!r}; valid tiers: {', '.join(TIERS)}")
+    tier = resolve_tier(tier).name  # one set of weights per tier name, whatever its version
     if not WEIGHTS_MANIFEST.is_file():
         raise MjnavError(f"no shipped DQN weights: {WEIGHTS_MANIFEST} is missing")
     try:

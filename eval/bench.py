@@ -27,6 +27,7 @@ import numpy as np
 import torch
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.ticker import MaxNLocator
 from tqdm import tqdm
 
 from mjnav import __version__
@@ -43,8 +44,14 @@ from mjnav.sim.tiers import get_tier
 PLOT_FORMATS = tuple(sorted(FigureCanvasAgg.get_supported_filetypes()))
 """File extensions ``--plot`` accepts: the formats matplotlib can save (png, pdf, svg, ...)."""
 TABLE_COLUMNS = ("Algorithm", "Success Rate (%)", "SPL", "Collision Count", "Navigation Time (s)",
-                 "Timeouts", "Tip-overs")
-"""Columns of the results table: the paper's Table 2, plus the other failure counts."""
+                 "Timeouts", "Tip-overs", "Stuck", "Max Roll (deg)", "Max Pitch (deg)", "Wheel Slip (m/s)",
+                 "Energy (J)")
+"""Columns of the results table: the paper's Table 2, plus the other failure counts
+(episodes) and the means over episodes of each episode's max |roll|, max |pitch|,
+mean wheel slip and motor energy."""
+PHYSICS_COLUMNS = (("mean_max_roll_deg", "{:.1f}"), ("mean_max_pitch_deg", "{:.1f}"),
+                   ("mean_wheel_slip_m_s", "{:.3f}"), ("mean_energy_j", "{:.0f}"))
+"""Aggregate keys and formats of the table's physics columns, in column order."""
 
 
 def run_chunk(tier: str, seeds: Sequence[int], fingerprints: Sequence[str], agents: Sequence[str],
@@ -229,7 +236,8 @@ def results_document(records: list[dict], sets: dict, agents: Sequence[str], wor
     for tier, episode_set in sets.items():
         per_agent = {}
         for agent in agents:
-            recs = [EpisodeRecord(**r) for r in records if r["tier"] == tier and r["agent"] == agent]
+            recs = [EpisodeRecord(**r) for r in records if r["tier"] == episode_set.tier
+                    and r["tier_version"] == episode_set.version and r["agent"] == agent]
             per_agent[agent] = aggregate(recs)
         tiers[tier] = {"tier_version": episode_set.version, "episode_set": episode_set.id,
                        "episodes": len(episode_set), "agents": per_agent}
@@ -268,9 +276,11 @@ def format_table(document: dict, tier: str) -> str:
                      f"{m['spl']:.2f} [{slo:.2f}, {shi:.2f}]",
                      str(m["collisions"]),
                      _fmt(m["navigation_time_s"], "{:.1f}"),
-                     str(m["timeouts"]), str(m["tipovers"])))
-    header = (f"Tier {t['episode_set']} ({tier} version {t['tier_version']}), {t['episodes']} held-out episodes; "
-              f"[95% bootstrap CI]")
+                     str(m["timeouts"]), str(m["tipovers"]), str(m.get("stuck", 0)),
+                     *[_fmt(m.get(key), pattern) for key, pattern in PHYSICS_COLUMNS]))
+    name = str(t["episode_set"]).rsplit("-", 1)[0]  # the tier's name, whether ``tier`` is a name or an id
+    header = (f"Tier {t['episode_set']} ({name} version {t['tier_version']}), {t['episodes']} held-out episodes; "
+              f"[95% bootstrap CI]; roll, pitch, slip, energy: mean over episodes of each episode's value")
     return header + "\n" + _align(rows) + privileged_footnote(list(t["agents"]))
 
 
@@ -282,7 +292,8 @@ def privileged_footnote(agents: Sequence[str]) -> str:
 def format_tier_success_table(document: dict) -> str:
     """Success Rate (%) per agent and tier, like the paper's Section 5."""
     tiers = list(document["tiers"])
-    rows = [("Algorithm", *[f"{t} ({document['tiers'][t]['episode_set']})" for t in tiers])]
+    sets = {t: document["tiers"][t]["episode_set"] for t in tiers}
+    rows = [("Algorithm", *[t if sets[t] == t else f"{t} ({sets[t]})" for t in tiers])]
     for agent in document["agents"]:
         rows.append((display_name(agent),
                      *[f"{document['tiers'][t]['agents'][agent]['success_rate']:.1f}" for t in tiers]))
@@ -311,25 +322,44 @@ def check_plot_path(path, flag: str = "--plot") -> pathlib.Path:
     return path
 
 
+PLOT_PANELS = (
+    (("success_rate", "Success Rate (%)"), ("spl", "SPL"), ("collisions", "Collision Count"),
+     ("navigation_time_s", "Navigation Time (s)")),
+    (("tipovers", "Tip-overs"), ("stuck", "Stuck"), ("timeouts", "Timeouts")),
+    (("mean_max_roll_deg", "Max Roll (deg), mean"), ("mean_max_pitch_deg", "Max Pitch (deg), mean"),
+     ("mean_wheel_slip_m_s", "Wheel Slip (m/s), mean"), ("mean_energy_j", "Energy (J), mean")),
+)
+"""Rows of :func:`plot_results`' panels, (aggregate key, title): the paper's four, the
+other failure counts, the physics statistics."""
+COUNT_KEYS = ("collisions", "tipovers", "stuck", "timeouts")
+"""Aggregates that count episodes (plotted on whole-number axes from 0)."""
+
+
 def plot_results(document: dict, path, flag: str = "--plot") -> pathlib.Path:
-    """Bar charts of SR, SPL, collisions and navigation time per agent (paper Figs 4-6),
-    in the format of the file's extension (one of :data:`PLOT_FORMATS`).
+    """Bar charts per agent and tier (see :data:`PLOT_PANELS`): SR, SPL, collisions and
+    navigation time (paper Figs 4-6), tip-overs, stuck episodes and timeouts, and the
+    mean max roll, max pitch, wheel slip and energy; in the format of the file's
+    extension (one of :data:`PLOT_FORMATS`).
 
     Uses matplotlib's Agg canvas directly, so no global backend is changed.
     """
     path = check_plot_path(path, flag)
     tiers = list(document["tiers"])
     agents = document["agents"]
-    panels = [("success_rate", "Success Rate (%)"), ("spl", "SPL"),
-              ("collisions", "Collision Count"), ("navigation_time_s", "Navigation Time (s)")]
-    fig = Figure(figsize=(11, 7.5), layout="constrained")
+    n_cols = max(len(row) for row in PLOT_PANELS)
+    fig = Figure(figsize=(4.4 * n_cols, 3.6 * len(PLOT_PANELS)), layout="constrained")
     FigureCanvasAgg(fig)
-    axes = fig.subplots(2, 2)
+    axes = fig.subplots(len(PLOT_PANELS), n_cols, squeeze=False)
+    panels = []
+    for r, row in enumerate(PLOT_PANELS):
+        panels += [(axes[r, c], key, title) for c, (key, title) in enumerate(row)]
+        for c in range(len(row), n_cols):
+            axes[r, c].set_visible(False)
     x = np.arange(len(agents))
     width = 0.8 / len(tiers)
-    for ax, (key, title) in zip(axes.ravel(), panels):
+    for ax, key, title in panels:
         for k, tier in enumerate(tiers):
-            values = [document["tiers"][tier]["agents"][a][key] for a in agents]
+            values = [document["tiers"][tier]["agents"][a].get(key) for a in agents]
             values = [np.nan if v is None else v for v in values]
             bars = ax.bar(x + (k - (len(tiers) - 1) / 2) * width, values, width,
                           label=document["tiers"][tier]["episode_set"])
@@ -337,6 +367,9 @@ def plot_results(document: dict, path, flag: str = "--plot") -> pathlib.Path:
                 if is_privileged(agent):
                     bar.set_hatch("//")  # a reference ceiling, not a competitor
         ax.set_title(title)
+        if key in COUNT_KEYS:  # episodes: whole numbers from 0
+            ax.yaxis.set_major_locator(MaxNLocator(integer=True))
+            ax.set_ylim(0, max(1, ax.get_ylim()[1]))
         ax.set_xticks(x, [display_name(a).replace(" (privileged)", "\n(privileged)") for a in agents], rotation=15)
         ax.grid(axis="y", alpha=0.3)
     axes[0, 0].legend()

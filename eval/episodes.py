@@ -114,10 +114,11 @@ def _check_split(split: str) -> None:
 
 
 def set_path(tier: str, version: str | None = None, directory=EPISODES_DIR, split: str = "test") -> pathlib.Path:
-    """File of the ``split`` set of ``tier`` at ``version`` (default: the tier's current one)."""
+    """File of the ``split`` set of ``tier`` (a name or a versioned id) at ``version``
+    (default: the tier's own)."""
     _check_split(split)
-    version = version or get_tier(tier).version
-    return pathlib.Path(directory) / f"{tier}-{version}{SPLITS[split][2]}.json"
+    spec = get_tier(tier)
+    return pathlib.Path(directory) / f"{spec.name}-{version or spec.version}{SPLITS[split][2]}.json"
 
 
 def write_episode_set(tier: str, n: int | None = None, directory=EPISODES_DIR,
@@ -131,7 +132,7 @@ def write_episode_set(tier: str, n: int | None = None, directory=EPISODES_DIR,
     _check_split(split)
     base, default_n, _suffix = SPLITS[split]
     spec = get_tier(tier)
-    path = set_path(tier, spec.version, directory, split)
+    path = set_path(spec.id, spec.version, directory, split)
     if path.exists() and not overwrite:
         raise MjnavError(f"{path} exists: a published set is not rewritten; bump the tier version "
                          f"in mjnav/sim/tiers.py to publish a new one")
@@ -164,7 +165,7 @@ def load_episode_set(tier: "str | TierSpec", n: int | None = None, verify: bool 
     no longer matches its fingerprint (the benchmark changed).
     """
     spec = _spec(tier)
-    path = set_path(spec.name, spec.version, directory, split)
+    path = set_path(spec.id, spec.version, directory, split)
     what = "held-out" if split == "test" else split
     if not path.is_file():
         raise MjnavError(f"no {what} episode set for {spec.id} ({path}); write it with "

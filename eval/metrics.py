@@ -15,9 +15,16 @@ Definitions (paper Sec. 4, Eqs. 3-4):
   - P_i (``record.path_length``) is the planar length the robot actually drove,
     summed from its pose every control step.
 
-* Collision count: episodes that ended in a collision (paper Table 2).
+* Collision count: episodes that ended in a collision (paper Table 2). Tip-overs,
+  stuck episodes (no progress for the tier's ``stuck_time_s``; v2 tiers) and
+  timeouts are counted the same way.
 * Navigation time (s): mean simulated time of the successful episodes (Table 2);
   NaN when no episode succeeded.
+* Physics statistics (mjnav additions): the mean over episodes of each episode's
+  maximum |roll| and |pitch| (degrees), mean wheel slip (m/s) and motor energy (J),
+  over every episode whatever its outcome. Episodes whose statistic was not
+  measured (NaN, e.g. records built by the training loop) are left out; NaN when
+  no episode measured it.
 
 Confidence intervals are percentile bootstraps over episodes with a fixed seed, so
 the same records always give the same interval.
@@ -31,7 +38,7 @@ from typing import Sequence
 import numpy as np
 from scipy import stats
 
-from mjnav.eval.records import EpisodeRecord
+from mjnav.eval.records import PHYSICS_STATS, EpisodeRecord
 
 BOOTSTRAP_SAMPLES = 2000
 """Resamples for the bootstrap confidence intervals (mjnav choice)."""
@@ -94,6 +101,22 @@ def tipover_count(records: Sequence[EpisodeRecord]) -> int:
     return count_outcome(records, "tipped")
 
 
+def stuck_count(records: Sequence[EpisodeRecord]) -> int:
+    """Episodes that ended stuck: no progress for the tier's ``stuck_time_s`` (v2 tiers)."""
+    return count_outcome(records, "stuck")
+
+
+def mean_stat(records: Sequence[EpisodeRecord], name: str) -> float:
+    """Mean over episodes of the physics statistic ``name`` (one of
+    :data:`~mjnav.eval.records.PHYSICS_STATS`), skipping episodes that did not measure
+    it (NaN); NaN when none did."""
+    if name not in PHYSICS_STATS:
+        raise ValueError(f"unknown physics statistic {name!r}; valid: {', '.join(PHYSICS_STATS)}")
+    values = np.array([getattr(r, name) for r in _check(records)], float)
+    values = values[np.isfinite(values)]
+    return float(values.mean()) if values.size else math.nan
+
+
 def mean_navigation_time(records: Sequence[EpisodeRecord]) -> float:
     """Mean simulated time (s) of the successful episodes; NaN if none succeeded."""
     times = [r.time_s for r in _check(records) if r.success]
@@ -147,8 +170,14 @@ def aggregate(records: Sequence[EpisodeRecord]) -> dict:
         "collisions": collision_count(records),
         "timeouts": timeout_count(records),
         "tipovers": tipover_count(records),
+        "stuck": stuck_count(records),
         "navigation_time_s": mean_navigation_time(records),
         "mean_path_length_m": mean_path_length(records),
+        # Means of per-episode physics statistics (NaN: no episode measured them).
+        "mean_max_roll_deg": mean_stat(records, "max_roll_deg"),
+        "mean_max_pitch_deg": mean_stat(records, "max_pitch_deg"),
+        "mean_wheel_slip_m_s": mean_stat(records, "wheel_slip"),
+        "mean_energy_j": mean_stat(records, "energy_j"),
     }
 
 

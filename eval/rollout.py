@@ -20,7 +20,7 @@ import torch
 from tensordict import TensorDict
 
 from mjnav.errors import MjnavError
-from mjnav.eval.records import EpisodeRecord
+from mjnav.eval.records import PHYSICS_STATS, EpisodeRecord
 from mjnav.tasks.spaces import N_ACTIONS
 
 DEFAULT_AGENT_STEP_TIMEOUT_S = 60.0
@@ -28,17 +28,28 @@ DEFAULT_AGENT_STEP_TIMEOUT_S = 60.0
 _EXPECTED = f"an action is an integer index in 0..{N_ACTIONS - 1} or a one-hot of {N_ACTIONS}"
 
 
+OPTIONAL_OBSERVATION_KEYS = ("proprio", "elevation")
+"""Perception blocks (``mjnav.tasks.perception``) passed through, under their own
+names, when the environment was built with them."""
+
+
 def observation_tensordict(observation: dict) -> TensorDict:
     """dm_env observation dict to the TensorDict agents read.
 
-    Keys: ``observation`` (the 12-value state), ``lidar``, ``pose``, ``goal``.
+    Keys: ``observation`` (the 12-value state), ``lidar``, ``pose``, ``goal``, and
+    ``proprio`` and ``elevation`` when the observation has them (an environment
+    built with ``perception=(...)``), all float32.
     """
-    return TensorDict({
+    td = {
         "observation": torch.as_tensor(np.asarray(observation["state"], np.float32)),
         "lidar": torch.as_tensor(np.asarray(observation["lidar"], np.float32)),
         "pose": torch.as_tensor(np.asarray(observation["pose"], np.float32)),
         "goal": torch.as_tensor(np.asarray(observation["goal"], np.float32)),
-    }, batch_size=[])
+    }
+    for key in OPTIONAL_OBSERVATION_KEYS:
+        if key in observation:
+            td[key] = torch.as_tensor(np.asarray(observation[key], np.float32))
+    return TensorDict(td, batch_size=[])
 
 
 def action_from_tensordict(td, agent: str = "policy") -> int:
@@ -227,6 +238,9 @@ def run_episode(env, policy: Callable, agent_name: str = "policy", on_step: Opti
     limit; see :class:`AgentClock`). An agent that raises, exits, writes an invalid
     action (see :func:`action_from_tensordict`) or runs out of time raises one
     MjnavError naming the agent, the tier and the world seed.
+
+    The record carries the task's ``episode_stats`` (max |roll| and |pitch|, mean
+    wheel slip, motor energy) as of the episode's end.
     """
     step_timeout = check_step_timeout(step_timeout)
     timestep = env.reset()
@@ -254,9 +268,11 @@ def run_episode(env, policy: Callable, agent_name: str = "policy", on_step: Opti
             total += float(timestep.reward)
             if on_step is not None:
                 on_step(env, timestep)
+    stats = task.episode_stats
     return EpisodeRecord(
         tier=spec.name, tier_version=spec.version, world_seed=world.seed, agent=agent_name,
         outcome=task.outcome or "diverged", steps=task.step_count, time_s=task.step_count * spec.control_dt,
         path_length=task.path_length, shortest_path_length=world.shortest_path_length,
         straight_line=float(math.hypot(*(world.goal - world.start[:2]))), episode_return=total,
+        **{name: float(stats[name]) for name in PHYSICS_STATS},
     )

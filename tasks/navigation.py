@@ -16,6 +16,11 @@ Observations (dict):
   lidar  float32 (B,)   the full scan in m, beam i at 360 i / B degrees CCW from ahead
   pose   float64 (3,)   x, y, yaw (privileged: for classical planners)
   goal   float64 (2,)   goal x, y (privileged)
+Optional perception (``perception=("proprio", "elevation")``, see
+``mjnav.tasks.perception``): ``proprio`` and ``elevation`` blocks beside these.
+
+Per-episode physics statistics (``episode_stats``): maximum |roll| and |pitch|,
+mean wheel slip and the motors' energy, sum of |torque x wheel speed| dt.
 """
 
 from __future__ import annotations
@@ -31,6 +36,7 @@ from dm_env import specs
 from mjnav.sim.arena import NavArena
 from mjnav.errors import MjnavError
 from mjnav.sim.lidar import ScanProcessor
+from mjnav.tasks.perception import Perception
 from mjnav.sim.robot import DiffDriveRobot, twist_to_wheel_speeds
 from mjnav.seeds import TRAIN_SEED_LIMIT
 from mjnav.tasks.spaces import (ACTION_NAMES, LEFT, N_ACTIONS, REWARD_TERMS, RIGHT, STATE_GOAL_DISTANCE,
@@ -49,14 +55,17 @@ RAY_CULL_MARGIN = 0.05
 class Navigate(composer.Task):
     """Point-goal navigation for a differential-drive robot on a tier's world."""
 
-    def __init__(self, spec: TierSpec, world_seeds=None):
+    def __init__(self, spec: TierSpec, world_seeds=None, perception=()):
         """Args:
           spec: the tier.
           world_seeds: optional sequence of world seeds, used in order (cycling) by
             successive resets; by default each reset draws a seed from the
             environment's random state.
+          perception: optional extra observation blocks, any of ``"proprio"`` and
+            ``"elevation"`` (see ``mjnav.tasks.perception``); none by default.
         """
         self._spec = spec
+        self._perception = Perception(spec, perception)
         self._arena = NavArena(spec)
         self._robot = DiffDriveRobot(spec.robot, spec.lidar)
         self._freejoint = self._arena.attach_robot(self._robot).freejoint
@@ -75,9 +84,10 @@ class Navigate(composer.Task):
         # before the first episode exists.
         self._obs: dict[str, np.ndarray] = {
             "state": np.zeros(STATE_SIZE, np.float32), "lidar": np.zeros(spec.lidar.beams, np.float32),
-            "pose": np.zeros(3), "goal": np.zeros(2)}
+            "pose": np.zeros(3), "goal": np.zeros(2),
+            **{key: np.zeros(shape, np.float32) for key, shape in self._perception.shapes.items()}}
         self._observables = {}
-        for key in ("state", "lidar", "pose", "goal"):
+        for key in self._obs:
             obs = observable.Generic(lambda physics, key=key: self._obs[key])
             obs.enabled = True
             # Default interval with a one-item buffer: composer's fast path schedules a
@@ -86,6 +96,10 @@ class Navigate(composer.Task):
             self._observables[key] = obs
         self.reward_terms = dict.fromkeys(REWARD_TERMS, 0.0)
         self.outcome: str | None = None
+        # Ground friction follows the world's surface map (v2 tiers; see before_step).
+        self._surface_friction = spec.features.any and not spec.flat_terrain
+        # No-progress window in control steps (0: the check is off).
+        self._stuck_steps = int(round(spec.stuck_time_s / spec.control_dt)) if spec.stuck_time_s > 0 else 0
 
     # ---- composer plumbing -------------------------------------------------
     @property
@@ -126,6 +140,16 @@ class Navigate(composer.Task):
         """Planar length (m) of the path driven so far this episode."""
         return self._path_length
 
+    @property
+    def episode_stats(self) -> dict:
+        """Physics statistics of the episode so far: ``max_roll_deg`` and
+        ``max_pitch_deg`` (largest |roll| and |pitch| seen at a control step),
+        ``wheel_slip`` (mean over control steps and both wheels of |tyre rim speed -
+        ground speed at the wheel|, m/s) and ``energy_j`` (sum over physics steps of
+        |torque x wheel speed| dt for both motors, J)."""
+        return {"max_roll_deg": math.degrees(self._max_roll), "max_pitch_deg": math.degrees(self._max_pitch),
+                "wheel_slip": self._slip_sum / max(self._steps, 1), "energy_j": self._energy}
+
     def action_spec(self, physics):
         return specs.DiscreteArray(num_values=N_ACTIONS, dtype=np.int64, name="action")
 
@@ -142,6 +166,11 @@ class Navigate(composer.Task):
         self._qpos_adr = int(np.ravel(physics.bind(self._freejoint).qposadr)[0])
         self._dof_adr = int(np.ravel(physics.bind(self._freejoint).dofadr)[0])
         self._actuator_ids = physics.bind(self._robot.actuators).element_id
+        self._wheel_dofs = np.asarray(physics.bind(self._robot.wheel_joints).dofadr).ravel()
+        if self._wheel_dofs[1] != self._wheel_dofs[0] + 1 or self._actuator_ids[1] != self._actuator_ids[0] + 1:
+            raise RuntimeError("wheel dofs or actuators are not contiguous")
+        self._wheel_geom_ids = np.asarray(physics.bind(self._robot.wheel_geoms).element_id)
+        self._wheel_body_ids = np.asarray(physics.bind([g.parent for g in self._robot.wheel_geoms]).element_id)
         sensors = physics.bind(self._robot.rangefinders)
         adr = sensors.adr
         if not np.all(np.diff(adr) == 1):
@@ -211,6 +240,16 @@ class Navigate(composer.Task):
         self._chassis_xpos = data.xpos[self._chassis_id]
         self._root_qvel = data.qvel[self._dof_adr:self._dof_adr + 6]
         self._lidar_xy = data.site_xpos[self._lidar_site_id, :2]
+        w0, a0 = int(self._wheel_dofs[0]), int(self._actuator_ids[0])
+        self._wheel_qvel = data.qvel[w0:w0 + 2]
+        self._motor_force = data.actuator_force[a0:a0 + 2]
+        self._max_roll = self._max_pitch = 0.0
+        self._slip_sum = 0.0
+        self._energy = 0.0
+        self._energy_dt = spec.physics_dt
+        # Stuck check: where the robot last left a disc of stuck_distance, and when.
+        self._stuck_anchor = (float(x), float(y))
+        self._stuck_since = 0
         # Squared planar distance beyond which a candidate geom is out of every beam's
         # reach: the LiDAR range plus the geom's bounding radius (slots are resized
         # per episode, so this is computed after ``apply_world``).
@@ -233,6 +272,8 @@ class Navigate(composer.Task):
         self._diagonal = spec.arena_size * math.sqrt(2)
         self._noise_rng = np.random.default_rng(np.random.SeedSequence([world.seed, 1]))
         mujoco.mj_forward(model, data)
+        if self._surface_friction:
+            self._apply_surface_friction(world)
         self.reward_terms = dict.fromkeys(REWARD_TERMS, 0.0)
         self.outcome = None
         self._update_observation()
@@ -259,6 +300,16 @@ class Navigate(composer.Task):
         self._action = a
         self._prev_goal_distance = self._goal_distance
         self._data.ctrl[self._actuator_ids] = self._wheel_targets[a]
+        if self._surface_friction:
+            self._apply_surface_friction(self._world)
+
+    def _apply_surface_friction(self, world: World) -> None:
+        # MuJoCo takes the larger of two geoms' frictions. The v2 terrain geom carries
+        # the lowest surface friction, so writing the local surface's friction into
+        # each tyre before a control step makes the tyre/ground contacts use it
+        # (surfaces are patches metres wide; the robot moves at most 0.12 m per step).
+        xy = self._data.xpos[self._wheel_body_ids, :2]
+        self._model.geom_friction[self._wheel_geom_ids, 0] = world.surface_friction(xy)
 
     def before_substep(self, physics, action, random_state):
         self._substep += 1
@@ -266,6 +317,9 @@ class Navigate(composer.Task):
             self._mover_pos_view[...] = self._mover_traj[self._substep]
 
     def after_substep(self, physics, random_state):
+        f0, f1 = self._motor_force.tolist()
+        w0, w1 = self._wheel_qvel.tolist()
+        self._energy += (abs(f0 * w0) + abs(f1 * w1)) * self._energy_dt
         # Checked every substep, so that a brief brush with a mover is not missed,
         # whenever the last scan put an obstacle within reach of this control step.
         if self._contact_check_needed and not self._collided and self._data.ncon:
@@ -279,6 +333,23 @@ class Navigate(composer.Task):
         xy = self._obs["pose"][:2]
         self._path_length += float(math.hypot(xy[0] - self._prev_xy[0], xy[1] - self._prev_xy[1]))
         self._prev_xy = xy.copy()
+        self._max_roll = max(self._max_roll, abs(self._roll))
+        self._max_pitch = max(self._max_pitch, abs(self._pitch))
+        # Slip: each tyre's rim speed against the ground speed of its wheel centre
+        # along the heading (v -/+ w b / 2 from the chassis twist).
+        wl, wr = self._wheel_qvel.tolist()
+        radius, half = spec.robot.wheel_radius, spec.robot.wheelbase / 2
+        v, w = self._forward_speed, self._yaw_rate
+        self._slip_sum += 0.5 * (abs(wl * radius - (v - w * half)) + abs(wr * radius - (v + w * half)))
+        stuck = False
+        if self._stuck_steps:
+            # Stuck: the robot has stayed within stuck_distance of one point for the
+            # whole window (wedged, spinning its wheels, or dithering on the spot).
+            x0, y0 = self._stuck_anchor
+            if math.hypot(xy[0] - x0, xy[1] - y0) >= spec.stuck_distance:
+                self._stuck_anchor = (float(xy[0]), float(xy[1]))
+                self._stuck_since = self._steps
+            stuck = self._steps - self._stuck_since >= self._stuck_steps
         tipped = max(abs(self._roll), abs(self._pitch)) > spec.tip_limit
         success = self._goal_distance < spec.goal_radius
         if self._collided:
@@ -287,6 +358,8 @@ class Navigate(composer.Task):
             outcome = "tipped"
         elif success:
             outcome = "success"
+        elif stuck:
+            outcome = "stuck"
         elif self._steps >= spec.max_steps:
             outcome = "timeout"
         else:
@@ -297,6 +370,7 @@ class Navigate(composer.Task):
             "goal": r.goal if outcome == "success" else 0.0,
             "collision": r.collision if outcome == "collision" else 0.0,
             "tipover": r.tipover if outcome == "tipped" else 0.0,
+            "stuck": r.stuck if outcome == "stuck" else 0.0,
             "time": r.time,
             "progress": r.progress if self._prev_goal_distance - self._goal_distance > r.progress_epsilon else 0.0,
             "turn_reversal": r.turn_reversal if (self._prev_action, self._action) in _REVERSALS else 0.0,
@@ -310,9 +384,9 @@ class Navigate(composer.Task):
         return self.outcome is not None
 
     def get_discount(self, physics):
-        # Goal, collision and tip-over are true terminations; the step limit is a
+        # Goal, collision, tip-over and stuck are true terminations; the step limit is a
         # truncation and keeps discount 1 (TorchRL/Gymnasium convention).
-        return 0.0 if self.outcome in ("success", "collision", "tipped") else 1.0
+        return 0.0 if self.outcome in ("success", "collision", "tipped", "stuck") else 1.0
 
     # ---- sensing -------------------------------------------------------------
     def _cast_lidar(self) -> np.ndarray:
@@ -363,6 +437,7 @@ class Navigate(composer.Task):
         vx, vy, vz, wx, wy, wz = self._root_qvel.tolist()
         forward_speed = r[0] * vx + r[3] * vy + r[6] * vz
         yaw_rate = r[6] * wx + r[7] * wy + r[8] * wz  # body-frame angular velocity to world z
+        self._forward_speed, self._yaw_rate = forward_speed, yaw_rate
         gx, gy = self._goal_xy
         dx, dy = gx - x, gy - y
         self._goal_distance = math.hypot(dx, dy)
@@ -375,3 +450,6 @@ class Navigate(composer.Task):
                      max(-1.0, min(1.0, forward_speed / spec.robot.max_linear_speed)),
                      max(-1.0, min(1.0, yaw_rate / spec.robot.max_angular_speed)))
         self._obs = {"state": state, "lidar": scan, "pose": np.array([x, y, yaw]), "goal": self._goal}
+        if self._perception.shapes:
+            self._obs.update(self._perception.observe(
+                self._world, self._chassis_xpos, yaw, self._roll, self._pitch, (wx, wy, wz), self._wheel_qvel))

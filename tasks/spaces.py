@@ -31,9 +31,10 @@ STATE_FORWARD_SPEED = N_SECTORS + 2
 STATE_YAW_RATE = N_SECTORS + 3
 """``state[11]``: yaw rate / the robot's maximum angular speed."""
 
-REWARD_TERMS = ("goal", "collision", "tipover", "time", "progress", "turn_reversal")
+REWARD_TERMS = ("goal", "collision", "tipover", "stuck", "time", "progress", "turn_reversal")
 """Names of the reward terms (paper Eq. 1); they sum to the step's reward."""
-OUTCOMES = ("success", "collision", "tipped", "timeout")
-"""How an episode ends (``diverged`` is added when MuJoCo reports an invalid state)."""
-OUTCOME_FLAGS = ("success", "collision", "tipped")
+OUTCOMES = ("success", "collision", "tipped", "stuck", "timeout")
+"""How an episode ends (``diverged`` is added when MuJoCo reports an invalid state).
+``stuck`` (no progress for the tier's ``stuck_time_s``) occurs on the v2 tiers only."""
+OUTCOME_FLAGS = ("success", "collision", "tipped", "stuck")
 """Outcomes that terminate an episode (discount 0); a timeout truncates it."""

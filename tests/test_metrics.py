@@ -10,10 +10,10 @@ from mjnav.eval.records import EpisodeRecord
 from mjnav.sim.planning import build_static_map, shortest_path_length
 
 
-def record(outcome, path_length, shortest, steps=100, seed=0):
+def record(outcome, path_length, shortest, steps=100, seed=0, **stats):
     return EpisodeRecord(tier="low", tier_version="v1", world_seed=seed, agent="test", outcome=outcome,
                          steps=steps, time_s=steps * 0.1, path_length=path_length,
-                         shortest_path_length=shortest, straight_line=shortest, episode_return=0.0)
+                         shortest_path_length=shortest, straight_line=shortest, episode_return=0.0, **stats)
 
 
 RECORDS = [
@@ -79,11 +79,40 @@ def test_bootstrap_ci_is_seeded_and_brackets_the_estimate():
 def test_aggregate_keys_and_empty_input():
     agg = metrics.aggregate(RECORDS)
     assert agg["episodes"] == 5
-    assert set(agg) >= {"success_rate", "spl", "collisions", "timeouts", "tipovers", "navigation_time_s",
-                        "mean_path_length_m", "success_rate_ci95", "spl_ci95"}
+    assert set(agg) >= {"success_rate", "spl", "collisions", "timeouts", "tipovers", "stuck", "navigation_time_s",
+                        "mean_path_length_m", "success_rate_ci95", "spl_ci95", "mean_max_roll_deg",
+                        "mean_max_pitch_deg", "mean_wheel_slip_m_s", "mean_energy_j"}
+    assert (agg["collisions"], agg["timeouts"], agg["tipovers"], agg["stuck"]) == (1, 1, 1, 0)
     with pytest.raises(ValueError):
         metrics.aggregate([])
     assert np.isfinite(agg["spl"])
+
+
+def test_stuck_is_a_failure_counted_on_its_own():
+    recs = [*RECORDS, record("stuck", 0.4, 10.0, steps=101)]
+    assert metrics.stuck_count(recs) == 1 and metrics.stuck_count(RECORDS) == 0
+    assert metrics.success_rate(recs) == pytest.approx(200 / 6)
+    assert metrics.spl(recs) == pytest.approx((10 / 12 + 1.0) / 6)  # a stuck episode scores 0
+    agg = metrics.aggregate(recs)
+    assert (agg["collisions"], agg["tipovers"], agg["stuck"], agg["timeouts"]) == (1, 1, 1, 1)
+
+
+def test_physics_means_skip_unmeasured_episodes():
+    measured = [record("success", 12.0, 10.0, max_roll_deg=2.0, max_pitch_deg=4.0, wheel_slip=0.02, energy_j=300.0),
+                record("stuck", 1.0, 10.0, max_roll_deg=6.0, max_pitch_deg=8.0, wheel_slip=0.30, energy_j=500.0)]
+    unmeasured = record("collision", 3.0, 10.0)  # the training loop's records: NaN, not measured
+    assert math.isnan(unmeasured.energy_j) and math.isnan(unmeasured.max_roll_deg)
+    agg = metrics.aggregate([*measured, unmeasured])
+    assert agg["mean_max_roll_deg"] == pytest.approx(4.0)
+    assert agg["mean_max_pitch_deg"] == pytest.approx(6.0)
+    assert agg["mean_wheel_slip_m_s"] == pytest.approx(0.16)
+    assert agg["mean_energy_j"] == pytest.approx(400.0)
+    none = metrics.aggregate([unmeasured])
+    assert all(math.isnan(none[k]) for k in ("mean_max_roll_deg", "mean_max_pitch_deg", "mean_wheel_slip_m_s",
+                                             "mean_energy_j"))
+    assert none["collisions"] == 1 and none["spl"] == 0.0  # the other metrics are unaffected
+    with pytest.raises(ValueError):
+        metrics.mean_stat(measured, "speed")
 
 
 def test_bootstrap_matches_a_hand_written_percentile_bootstrap():

@@ -154,8 +154,8 @@ def test_oracle_succeeds_at_least_as_often_as_astar_on_high_validation_episodes(
 
 
 def test_bench_table_json_and_plot_label_the_oracle(tmp_path):
-    document = bench.run_bench(["low"], ["astar", ORACLE], episodes=1, progress=False)
-    table = bench.format_table(document, "low")
+    document = bench.run_bench(["low-v1"], ["astar", ORACLE], episodes=1, progress=False)
+    table = bench.format_table(document, "low-v1")
     lines = table.splitlines()
     row = next(i for i, line in enumerate(lines) if line.startswith("A* + mover oracle (privileged)"))
     assert lines[row + 1].startswith("Note: A* + mover oracle (privileged) sees every mover's future position")
@@ -163,12 +163,12 @@ def test_bench_table_json_and_plot_label_the_oracle(tmp_path):
     assert "Note:" in bench.format_tier_success_table(document)
     assert list(document["privileged_agents"]) == [ORACLE]
     assert bench.plot_results(document, tmp_path / "plot.png").stat().st_size > 1000
-    plain = bench.results_document(document["records"][:1], {"low": _OneEpisodeSet()}, ["astar"])
-    assert "Note:" not in bench.format_table(plain, "low") and plain["privileged_agents"] == {}
+    plain = bench.results_document(document["records"][:1], {"low-v1": _OneEpisodeSet()}, ["astar"])
+    assert "Note:" not in bench.format_table(plain, "low-v1") and plain["privileged_agents"] == {}
 
 
 class _OneEpisodeSet:
-    version, id = "v1", "low-v1"
+    tier, version, id = "low", "v1", "low-v1"
 
     def __len__(self):
         return 1

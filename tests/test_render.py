@@ -125,9 +125,11 @@ def test_view_larger_than_the_offscreen_buffer_is_a_clear_error():
         EpisodeRenderer(env, "top", 4096, H)
 
 
-def test_top_view_shows_the_terrain():
-    """Same robot, goal and (no) obstacles: flattening the heightfield changes the image."""
-    env = mjnav.make_env("high", world_seeds=[BENCHMARK_SEED_BASE], **EMPTY)
+@pytest.mark.parametrize("tier", ["high-v1", "high"])
+def test_top_view_shows_the_terrain(tier):
+    """Same robot, goal and (no) obstacles: flattening the heightfield changes the image
+    (v1: the height tiles; v2: the map shaded from the heightfield the physics has)."""
+    env = mjnav.make_env(tier, world_seeds=[BENCHMARK_SEED_BASE], **EMPTY)
     timestep = env.reset()
     model = env.physics.model.ptr
     hid = env.physics.bind(env.task.arena.hfield).element_id

@@ -1,4 +1,5 @@
-"""``mjnav bench``: evaluate agents on the held-out episode sets and print Table 2."""
+"""``mjnav bench``: evaluate agents on the held-out episode sets and print Table 2
+(with the other failure counts, stuck included, and the physics statistics)."""
 
 from __future__ import annotations
 
@@ -15,9 +16,8 @@ from mjnav.errors import MjnavError
 from mjnav.eval import bench
 from mjnav.eval.rollout import DEFAULT_AGENT_STEP_TIMEOUT_S, check_step_timeout
 from mjnav.io import check_output_path
-from mjnav.sim.tiers import TIERS
+from mjnav.sim.tiers import TIER_HELP, expand_tiers
 
-TIER_CHOICES = ("low", "medium", "high", "all")
 
 
 def add_parser(subparsers) -> None:
@@ -28,7 +28,7 @@ def add_parser(subparsers) -> None:
                     "the paper's Table 2. Agents: astar, qlearning, reactive, dqn, astar-oracle (privileged: "
                     "it sees the movers' future positions, a ceiling for context), dqn@WEIGHTS.pt (e.g. a "
                     "training run's checkpoint/best.pt), or a plug-in 'package.module:factory'.")
-    p.add_argument("--tier", default="high", help="low, medium, high or all (default: high)")
+    p.add_argument("--tier", default="high", help=f"{TIER_HELP} (default: high, the newest version)")
     p.add_argument("--agents", default=None,
                    help="comma-separated agents (default: every shipped agent that is available)")
     p.add_argument("--agent", dest="agents_single", default=None, help="one agent (same as --agents NAME)")
@@ -36,7 +36,8 @@ def add_parser(subparsers) -> None:
     p.add_argument("--json", default=None,
                    help="write aggregate results and per-episode records to this file (its directory must exist)")
     p.add_argument("--plot", default=None,
-                   help="write bar charts of SR, SPL, collisions and time to this .png, .pdf, .svg, ... file "
+                   help="write bar charts of SR, SPL, collisions, time, tip-overs, stuck episodes, timeouts, "
+                        "max roll and pitch, wheel slip and energy to this .png, .pdf, .svg, ... file "
                         "(its directory must exist)")
     p.add_argument("--workers", default="1", help="processes to spread the episodes over (default: 1)")
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
@@ -58,9 +59,7 @@ def _positive_int(text, what: str) -> int:
 
 def run(args) -> int:
     """Run the bench and print the tables."""
-    if args.tier not in TIER_CHOICES:
-        raise MjnavError(f"unknown tier {args.tier!r}; valid: {', '.join(TIER_CHOICES)}")
-    tiers = list(TIERS) if args.tier == "all" else [args.tier]
+    tiers = expand_tiers(args.tier)
     episodes = None if args.episodes is None else _positive_int(args.episodes, "--episodes")
     workers = _positive_int(args.workers, "--workers")
     step_timeout = check_step_timeout(args.agent_step_timeout, "--agent-step-timeout")
@@ -131,12 +130,12 @@ def _record_videos(args, document, tiers, agents) -> None:
     Episodes are deterministic for a (tier, world seed, agent), so each video is the
     episode the bench scored; the outcome and step count are checked against the record.
     """
-    scored = {(r["tier"], r["agent"], r["world_seed"]): r for r in document["records"]}
+    scored = {(r["tier"], r["tier_version"], r["agent"], r["world_seed"]): r for r in document["records"]}
     for tier in tiers:
         for agent in agents:
             for summary in record_videos_for_bench(args, tier, agent, bench.load_agent_guarded(agent, tier)):
                 rec = summary["record"]
-                ref = scored.get((tier, agent, rec["world_seed"]))
+                ref = scored.get((rec["tier"], rec["tier_version"], agent, rec["world_seed"]))
                 same = ref is not None and (ref["outcome"], ref["steps"]) == (rec["outcome"], rec["steps"])
                 note = "" if same else "  (differs from the scored episode: the agent is not deterministic)"
                 print(f"video: {summary['path']} ({rec['outcome']} after {rec['steps']} steps){note}")

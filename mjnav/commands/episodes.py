@@ -12,9 +12,8 @@ from pathlib import Path
 
 from mjnav.errors import MjnavError
 from mjnav.eval.episodes import EPISODES_DIR, SPLITS, load_episode_set, write_episode_set
-from mjnav.sim.tiers import TIERS
+from mjnav.sim.tiers import TIER_HELP, expand_tiers
 
-TIER_CHOICES = (*TIERS, "all")
 
 
 def add_parser(subparsers) -> None:
@@ -25,7 +24,7 @@ def add_parser(subparsers) -> None:
                     "validation (--split validation, <tier>-<version>.validation.json) episode set of a tier "
                     "at its current version, or check that the published sets still regenerate the same "
                     "worlds (--check).")
-    p.add_argument("--tier", default="all", help=f"{', '.join(TIER_CHOICES)} (default all)")
+    p.add_argument("--tier", default="all", help=f"{TIER_HELP} (default all: the newest version)")
     p.add_argument("--split", default="test", help=f"{', '.join(SPLITS)} (default test: the held-out set)")
     p.add_argument("--episodes", type=int, default=None,
                    help="episodes per set when writing (default: 100 for test, 50 for validation)")
@@ -39,11 +38,9 @@ def add_parser(subparsers) -> None:
 
 def run(args) -> int:
     """Write (or check) the sets of the chosen tiers."""
-    if args.tier not in TIER_CHOICES:
-        raise MjnavError(f"unknown tier {args.tier!r}; valid: {', '.join(TIER_CHOICES)}")
     if args.split not in SPLITS:
         raise MjnavError(f"unknown --split {args.split!r}; valid: {', '.join(SPLITS)}")
-    tiers = list(TIERS) if args.tier == "all" else [args.tier]
+    tiers = expand_tiers(args.tier)
     if not args.check:  # before any world is generated; a missing --dir is created
         directory = Path(args.dir).expanduser()
         if directory.exists() and not directory.is_dir():

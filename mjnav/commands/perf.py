@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from mjnav.errors import MjnavError
 from mjnav.io import check_output_path, write_json_atomic
-from mjnav.sim.tiers import TIERS
+from mjnav.sim.tiers import TIER_HELP, expand_tiers
 from mjnav.tools.perf import measure_env_speed
 from mjnav.tools.perf_train import format_report, run_train_perf
 
@@ -12,7 +12,7 @@ from mjnav.tools.perf_train import format_report, run_train_perf
 def add_parser(sub):
     """Register ``mjnav perf``."""
     p = sub.add_parser("perf", help="measure env speed against raw physics in one run")
-    p.add_argument("--tier", default="high", help="low, medium, high or all (default high)")
+    p.add_argument("--tier", default="high", help=f"{TIER_HELP} (default high, the newest version)")
     p.add_argument("--steps", type=int, default=2000, help="control steps per measurement")
     p.add_argument("--beams", type=int, default=None, help="LiDAR beam count (default: the tier's, 360)")
     p.add_argument("--seed", type=int, default=0)
@@ -26,10 +26,7 @@ def add_parser(sub):
 
 def run(args) -> int:
     """Measure env speed (or, with ``--train``, DQN training speed) per tier; print and optionally save."""
-    tiers = list(TIERS) if args.tier == "all" else [args.tier]
-    for t in tiers:
-        if t not in TIERS:
-            raise MjnavError(f"unknown tier {t!r}; valid tiers: {', '.join(TIERS)}, all")
+    tiers = expand_tiers(args.tier)
     if args.steps <= 0:
         raise MjnavError(f"--steps must be positive, got {args.steps}")
     json_path = None if args.json is None else check_output_path(args.json, "--json")  # before measuring

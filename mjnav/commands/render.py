@@ -15,7 +15,7 @@ from mjnav.errors import MjnavError
 from mjnav.eval.bench import load_agent_guarded
 from mjnav.eval.episodes import load_episode_set
 from mjnav.eval.rollout import DEFAULT_AGENT_STEP_TIMEOUT_S, check_step_timeout
-from mjnav.sim.tiers import TIERS
+from mjnav.sim.tiers import TIERS, resolve_tier
 from mjnav.tools.gl import gl_backend
 from mjnav.tools.scene import DEFAULT_HEIGHT, DEFAULT_WIDTH, VIEWS, check_frame_size, check_view
 from mjnav.tools.video import check_video_path, record_episode_video
@@ -26,7 +26,8 @@ def add_parser(sub) -> None:
     p = sub.add_parser("render", help="write an MP4 of one episode (headless, EGL)",
                        description="Run one held-out episode of an agent and write an MP4: a chase view "
                                    "and a top-down view with goal, LiDAR, trail, step and outcome.")
-    p.add_argument("--tier", default="high", help=f"tier: {', '.join(TIERS)} (default high)")
+    p.add_argument("--tier", default="high",
+                   help=f"tier: {', '.join(TIERS)} (newest version) or a versioned id such as high-v1 (default high)")
     p.add_argument("--agent", required=True,
                    help="any agent mjnav bench accepts: astar, qlearning, reactive, dqn, astar-oracle, "
                         "dqn@WEIGHTS.pt, or a plug-in 'package.module:factory'")
@@ -49,8 +50,7 @@ def add_parser(sub) -> None:
 
 def run(args) -> int:
     """Record the episode and print a one-line summary."""
-    if args.tier not in TIERS:
-        raise MjnavError(f"unknown tier {args.tier!r}; valid tiers: {', '.join(TIERS)}")
+    resolve_tier(args.tier)
     # Cheap checks first, so a typo fails before an agent or a model loads.
     out = check_video_path(args.out, "--out")
     view = check_view(args.view)

@@ -25,12 +25,12 @@ from mjnav.errors import MjnavError
 from mjnav.sim.tiers import TIERS
 from mjnav.training import qlearning
 from mjnav.training.dqn import DQNConfig, config_field_docs, load_checkpoint
-from mjnav.training.dqn.config import PRESETS, preset_config
+from mjnav.training.dqn.config import PRESETS, TRAIN_TIERS, preset_config
 from mjnav.training.dqn import train as train_dqn
 from mjnav.training.dqn.publish import publish_weights
 
 AGENTS = ("dqn", "qlearning")
-TIER_CHOICES = (*TIERS, "all")
+TIER_CHOICES = TRAIN_TIERS
 # Flags that name the run rather than the DQN, handled here; the rest map to DQNConfig.
 _RUN_FIELDS = ("tier", "episodes", "seed")
 
@@ -119,7 +119,8 @@ def run(args: argparse.Namespace) -> int:
     args.tier = "medium" if args.tier is None else args.tier
     args.seed = 0 if args.seed is None else args.seed
     if args.tier not in TIER_CHOICES:
-        raise MjnavError(f"unknown tier {args.tier!r}; valid tiers: {', '.join(TIER_CHOICES)}")
+        raise MjnavError(f"unknown tier {args.tier!r}; valid tiers: {', '.join(TIERS)} (newest version), "
+                         f"a versioned id such as medium-v1, all or all-v1")
     check_seed(args.seed, "--seed")
     if args.episodes is not None and args.episodes <= 0:
         raise MjnavError(f"--episodes must be > 0, got {args.episodes}")

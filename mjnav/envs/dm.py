@@ -10,6 +10,7 @@ from mjnav.errors import MjnavError
 from mjnav.sim.physics import NavEnvironment
 from mjnav.sim.tiers import TierSpec, get_tier
 from mjnav.tasks.navigation import Navigate
+from mjnav.tasks.perception import PERCEPTION_OPTIONS, check_perception  # noqa: F401  (re-exported)
 
 
 def check_seed(seed: Any, what: str = "seed") -> int:
@@ -28,23 +29,31 @@ def check_seed(seed: Any, what: str = "seed") -> int:
 
 
 def make_env(tier: "str | TierSpec" = "medium", seed: int = 0,
-             world_seeds: Sequence[int] | None = None, **overrides: Any):
+             world_seeds: Sequence[int] | None = None, perception: "str | Sequence[str]" = (),
+             **overrides: Any):
     """A dm_env-API composer ``Environment`` for one tier.
 
     Args:
-      tier: "low", "medium" or "high" (or a ``TierSpec``).
+      tier: "low", "medium" or "high" (the newest, v2, tiers), a versioned id such as
+        "high-v1", or a ``TierSpec``.
       seed: seeds the environment's random state, which draws each reset's world
         seed; the same seed and actions give the same episodes, bit for bit.
       world_seeds: optional fixed world seeds, used in order by successive resets
         (the held-out evaluation sets use this).
+      perception: optional observation blocks beside the paper's 12-value ``state``,
+        any of ``PERCEPTION_OPTIONS``: ``"proprio"`` (float32 (6,): roll, pitch, their
+        rates, wheel speeds) and ``"elevation"`` (float32 (121,): terrain heights on
+        an 11 x 11 grid around the robot, relative to the chassis). See
+        ``mjnav.tasks.perception``. None by default: the observation is unchanged.
       **overrides: TierSpec fields to change, e.g. ``n_moving=0`` or
         ``lidar={"beams": 36}``. Unknown names raise an error listing the valid ones.
     """
+    perception = check_perception(perception)
     spec = get_tier(tier, **overrides)
     seed = check_seed(seed)
     if world_seeds is not None:
         world_seeds = [check_seed(s, "world seed") for s in world_seeds]
-    task = Navigate(spec, world_seeds=world_seeds)
+    task = Navigate(spec, world_seeds=world_seeds, perception=perception)
     # Plain mj_step per substep (NavPhysics); the task refreshes kinematics once per
     # control step before it reads the state.
     return NavEnvironment(task, random_state=seed, strip_singleton_obs_buffer_dim=True,

@@ -1,18 +1,25 @@
 """The navigation task as a Gymnasium environment.
 
-Importing this module registers one id per tier and version,
-``mjnav/Navigate-<tier>-<version>`` (e.g. ``mjnav/Navigate-high-v1``). ``import
-mjnav`` alone registers nothing (no import-time side effects); either import this
-module first or let Gymnasium import it through the module-prefixed id::
+Importing this module registers one id per tier and published version,
+``mjnav/Navigate-<tier>-<version>``: ``mjnav/Navigate-high-v1`` (the original tier)
+and ``mjnav/Navigate-high-v2`` (the newest, which the bare name ``high`` means
+elsewhere), and so on. ``import mjnav`` alone registers nothing (no import-time side
+effects); either import this module first or let Gymnasium import it through the
+module-prefixed id::
 
     gymnasium.make("mjnav.envs.gym_env:mjnav/Navigate-high-v1")
 
 Observation: a Dict of ``state`` (Box(-1, 1, (12,)), the task's state vector) and
 ``lidar`` (Box(0, max_range, (B,)), the scan in m). Action: Discrete(4), 0
-forward, 1 left, 2 right, 3 stop. ``terminated`` on goal, collision or tip-over,
-``truncated`` at the step limit. ``info`` carries ``outcome``, ``reward_terms``
-(the six named terms; they sum to the reward), ``path_length``,
-``shortest_path_length``, ``world_seed``, ``pose`` and ``goal``.
+forward, 1 left, 2 right, 3 stop. ``terminated`` on goal, collision, tip-over or
+(v2 tiers) no progress, ``truncated`` at the step limit. ``info`` carries ``outcome``,
+``reward_terms`` (the named terms, ``mjnav.tasks.spaces.REWARD_TERMS``; they sum to
+the reward), ``path_length``, ``shortest_path_length``, ``world_seed``, ``pose`` and
+``goal``.
+
+Optional perception blocks, e.g. ``gymnasium.make(id, perception=("proprio",
+"elevation"))``, add ``proprio`` (Box (6,)) and ``elevation`` (Box (121,)) entries to
+the observation Dict; see ``mjnav.tasks.perception``. None by default.
 """
 
 from __future__ import annotations
@@ -24,11 +31,17 @@ import numpy as np
 from gymnasium import spaces
 
 from mjnav.envs.dm import check_seed, make_env
-from mjnav.sim.tiers import TIERS
+from mjnav.sim.tiers import TIER_VERSIONS, TIERS
+from mjnav.tasks.perception import Perception, check_perception
 from mjnav.tasks.spaces import N_ACTIONS, STATE_SIZE
 
-ENV_IDS = {name: f"mjnav/Navigate-{name}-{spec.version}" for name, spec in TIERS.items()}
-"""Gymnasium id of each tier."""
+VERSIONED_ENV_IDS: dict[str, str] = {
+    spec.id: f"mjnav/Navigate-{spec.id}" for versions in TIER_VERSIONS.values() for spec in versions.values()}
+"""Gymnasium id of every published tier version, by tier id: ``"high-v1"`` ->
+``"mjnav/Navigate-high-v1"``; these are the ids registered."""
+ENV_IDS: dict[str, str] = {**VERSIONED_ENV_IDS, **{name: VERSIONED_ENV_IDS[spec.id] for name, spec in TIERS.items()}}
+"""``VERSIONED_ENV_IDS`` plus each bare tier name, which maps (as before) to its
+newest version's id: ``"high"`` -> ``"mjnav/Navigate-high-v2"``."""
 
 
 class NavigateEnv(gym.Env):
@@ -36,19 +49,28 @@ class NavigateEnv(gym.Env):
 
     metadata = {"render_modes": []}
 
-    def __init__(self, tier: str = "medium", **overrides: Any):
-        self._env = make_env(tier, seed=0, **overrides)
+    def __init__(self, tier: str = "medium", perception=(), **overrides: Any):
+        """``tier`` a name or versioned id; ``perception`` any of ``"proprio"`` and
+        ``"elevation"``; ``overrides`` TierSpec fields, as for ``mjnav.make_env``."""
+        perception = check_perception(perception)
+        self._env = make_env(tier, seed=0, perception=perception, **overrides)
         spec = self._env.task.spec
         self.tier_spec = spec
+        self.perception = perception
+        """The optional observation blocks requested, in canonical order."""
+        blocks = Perception(spec, perception)
+        self._keys = ("state", "lidar", *blocks.shapes)
         self.observation_space = spaces.Dict({
             "state": spaces.Box(-1.0, 1.0, shape=(STATE_SIZE,), dtype=np.float32),
             "lidar": spaces.Box(0.0, spec.lidar.max_range, shape=(spec.lidar.beams,), dtype=np.float32),
+            **{key: spaces.Box(*blocks.bounds[key], shape=shape, dtype=np.float32)
+               for key, shape in blocks.shapes.items()},
         })
         self.action_space = spaces.Discrete(N_ACTIONS)
 
     def _observation(self, timestep) -> dict:
         obs = timestep.observation
-        return {"state": np.asarray(obs["state"], np.float32), "lidar": np.asarray(obs["lidar"], np.float32)}
+        return {key: np.asarray(obs[key], np.float32) for key in self._keys}
 
     def _info(self, timestep) -> dict:
         task = self._env.task
@@ -87,12 +109,12 @@ class NavigateEnv(gym.Env):
 
 
 def register_envs() -> list[str]:
-    """Register every tier's id with Gymnasium (idempotent); returns the ids."""
-    for name, env_id in ENV_IDS.items():
+    """Register every published tier version's id with Gymnasium (idempotent); returns the ids."""
+    for tier_id, env_id in VERSIONED_ENV_IDS.items():
         if env_id not in gym.registry:
             gym.register(id=env_id, entry_point="mjnav.envs.gym_env:NavigateEnv",
-                         kwargs={"tier": name}, max_episode_steps=None)
-    return list(ENV_IDS.values())
+                         kwargs={"tier": tier_id}, max_episode_steps=None)
+    return list(VERSIONED_ENV_IDS.values())
 
 
 register_envs()

@@ -12,13 +12,21 @@ Keys (shapes per world; a batched env prepends ``num_envs``):
   lidar                float32 (B,)    the full scan in m
   action               int64   ()      0 forward, 1 left, 2 right, 3 stop
   reward               float32 (1,)
-  done / terminated / truncated  bool (1,)   terminated on goal, collision or
-                                       tip-over (discount 0); truncated at the
-                                       step limit (discount 1)
-  success / collision / tipped   bool (1,)   the step's outcome flags
-  reward_terms/<name>  float32 (1,)    the six named terms; they sum to reward
+  done / terminated / truncated  bool (1,)   terminated on goal, collision,
+                                       tip-over or (v2 tiers) no progress
+                                       (discount 0); truncated at the step
+                                       limit (discount 1)
+  success / collision / tipped / stuck  bool (1,)   the step's outcome flags
+                                       (``OUTCOME_FLAGS``)
+  reward_terms/<name>  float32 (1,)    the named terms (``REWARD_TERMS``); they
+                                       sum to reward
   path_length          float32 (1,)    P_i so far this episode, m
   shortest_path_length float32 (1,)    L_i of the current world, m
+Optional perception blocks (``perception=("proprio", "elevation")``; absent by default),
+batched like ``observation``; see ``mjnav.tasks.perception``:
+  proprio              float32 (6,)    roll, pitch, their rates, wheel speeds (normalised)
+  elevation            float32 (121,)  11 x 11 terrain heights around the robot,
+                                       relative to the chassis, m
 """
 
 from __future__ import annotations
@@ -34,6 +42,7 @@ from torchrl.envs import EnvBase
 
 from mjnav.envs.dm import check_seed, make_env
 from mjnav.errors import MjnavError
+from mjnav.tasks.perception import Perception, check_perception
 from mjnav.tasks.spaces import N_ACTIONS, OUTCOME_FLAGS, REWARD_TERMS, STATE_SIZE
 
 
@@ -49,20 +58,27 @@ class NavigationEnv(EnvBase):
 
     ``num_envs == 1`` gives an unbatched env (``batch_size == ()``), as TorchRL's
     own wrappers do; ``num_envs > 1`` gives ``batch_size == (num_envs,)``.
+    ``perception`` adds the named optional blocks (``proprio``, ``elevation``) to the
+    observation spec and to every reset/step TensorDict.
     """
 
-    def __init__(self, tier: "str | Sequence[str]" = "medium", seed: int = 0, num_envs: int = 1, **overrides: Any):
+    def __init__(self, tier: "str | Sequence[str]" = "medium", seed: int = 0, num_envs: int = 1,
+                 perception: "str | Sequence[str]" = (), **overrides: Any):
         if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
             raise MjnavError(f"num_envs must be a positive integer, got {num_envs!r}")
         tiers = [tier] * num_envs if isinstance(tier, str) else list(tier)
         if len(tiers) != num_envs:
             raise MjnavError(f"got {len(tiers)} tiers for {num_envs} worlds; pass one tier or one per world")
         seed = check_seed(seed)
+        perception = check_perception(perception)
         batch_size = torch.Size([]) if num_envs == 1 else torch.Size([num_envs])
         super().__init__(batch_size=batch_size, device="cpu")
         self.num_envs = num_envs
         self.tier = tier if isinstance(tier, str) else "+".join(tiers)
-        self._envs = [make_env(t, seed=_world_seed(seed, i), **overrides) for i, t in enumerate(tiers)]
+        self._envs = [make_env(t, seed=_world_seed(seed, i), perception=perception, **overrides)
+                      for i, t in enumerate(tiers)]
+        self.perception = perception
+        """The optional observation blocks requested, in canonical order."""
         self.world_specs = [env.task.spec for env in self._envs]
         """The TierSpec of each world."""
         if len({(s.lidar.beams, s.lidar.max_range) for s in self.world_specs}) > 1:
@@ -70,6 +86,12 @@ class NavigationEnv(EnvBase):
         spec = self._envs[0].task.spec
         self.tier_spec = spec
         beams = spec.lidar.beams
+        # Shapes agree across worlds; bounds may differ by tier (elevation's follows the
+        # terrain span), so the spec takes the widest.
+        blocks = [Perception(s, perception) for s in self.world_specs]
+        self._block_shapes = dict(blocks[0].shapes)
+        block_bounds = {key: (min(b.bounds[key][0] for b in blocks), max(b.bounds[key][1] for b in blocks))
+                        for key in self._block_shapes}
         bs = tuple(batch_size)
         flag = lambda: Categorical(2, shape=(*bs, 1), dtype=torch.bool)  # noqa: E731
         scalar = lambda: Unbounded(shape=(*bs, 1), dtype=torch.float32)  # noqa: E731
@@ -79,6 +101,8 @@ class NavigationEnv(EnvBase):
             **{name: flag() for name in OUTCOME_FLAGS},
             reward_terms=Composite({name: scalar() for name in REWARD_TERMS}, shape=bs),
             path_length=scalar(), shortest_path_length=scalar(),
+            **{key: Bounded(*block_bounds[key], shape=(*bs, *shape), dtype=torch.float32)
+               for key, shape in self._block_shapes.items()},
             shape=bs,
         )
         self.action_spec = Categorical(N_ACTIONS, shape=bs, dtype=torch.int64)
@@ -88,7 +112,8 @@ class NavigationEnv(EnvBase):
         # Host-side buffers, one row per world, turned into tensors once per call.
         self._obs = np.zeros((n, STATE_SIZE), np.float32)
         self._lidar = np.zeros((n, beams), np.float32)
-        self._flags = np.zeros((n, 3), bool)
+        self._blocks = {key: np.zeros((n, *shape), np.float32) for key, shape in self._block_shapes.items()}
+        self._flags = np.zeros((n, len(OUTCOME_FLAGS)), bool)
         self._terms = np.zeros((n, len(REWARD_TERMS)), np.float32)
         self._lengths = np.zeros((n, 2), np.float32)
         self._reward = np.zeros((n, 1), np.float32)
@@ -117,6 +142,8 @@ class NavigationEnv(EnvBase):
         obs = timestep.observation
         self._obs[i] = obs["state"]
         self._lidar[i] = obs["lidar"]
+        for key, buffer in self._blocks.items():
+            buffer[i] = obs[key]
         self._lengths[i] = (task.path_length, task.world.shortest_path_length)
         if stepped:
             outcome = task.outcome
@@ -147,6 +174,7 @@ class NavigationEnv(EnvBase):
             "reward_terms": TensorDict({k: terms[..., j:j + 1] for j, k in enumerate(REWARD_TERMS)},
                                        batch_size=shape),
             "path_length": lengths[..., 0:1], "shortest_path_length": lengths[..., 1:2],
+            **{key: t(buffer) for key, buffer in self._blocks.items()},
             "done": done[..., 0:1], "terminated": done[..., 1:2], "truncated": done[..., 2:3],
         }
         if with_reward:
@@ -192,14 +220,18 @@ class NavigationEnv(EnvBase):
 
 
 def make_torchrl_env(tier: "str | Sequence[str]" = "medium", seed: int = 0, num_envs: int = 1,
-                     **overrides: Any) -> NavigationEnv:
+                     perception: "str | Sequence[str]" = (), **overrides: Any) -> NavigationEnv:
     """A TorchRL environment over ``num_envs`` worlds of ``tier``.
 
     Args:
-      tier: "low", "medium" or "high", or a sequence of ``num_envs`` of them (world i on tier[i]).
+      tier: "low", "medium" or "high" (v2), a versioned id ("high-v1"), or a sequence of
+        ``num_envs`` of them (world i on tier[i]).
       seed: seeds every world's random state (world ``i`` gets its own stream
         derived from ``(seed, i)``), which draws each reset's world seed.
       num_envs: worlds stepped per call; 1 gives an unbatched env.
+      perception: optional observation blocks, any of ``"proprio"`` and
+        ``"elevation"`` (see ``mjnav.tasks.perception``), added as TensorDict
+        entries beside ``observation``; none by default.
       **overrides: TierSpec fields, as for ``mjnav.make_env``.
     """
-    return NavigationEnv(tier, seed=seed, num_envs=num_envs, **overrides)
+    return NavigationEnv(tier, seed=seed, num_envs=num_envs, perception=perception, **overrides)

@@ -61,11 +61,18 @@ class NavArena(composer.Entity):
         n = int(round(spec.arena_size / spec.map_cell)) + 1
         # Obstacles and terrain collide with the robot only (contype 0, conaffinity 1).
         obstacle = dict(contype=0, conaffinity=1)
+        floor, ceiling = spec.terrain_range
         self._hfield = root.asset.add("hfield", name="terrain", nrow=n, ncol=n,
-                                      size=[half, half, max(spec.terrain_amplitude, 1e-3), TERRAIN_BASE])
+                                      size=[half, half, ceiling - floor, TERRAIN_BASE])
         alpha = 1.0 if spec.lidar.sees_terrain else 0.0
+        # v2 surfaces: the terrain carries the lowest surface friction and each tyre the
+        # local one (MuJoCo's max rule; see Navigate._apply_surface_friction).
+        f = spec.features
+        ground_mu = min(f.ground_friction, f.mud_friction, f.ice_friction) if f.any else 1.0
+        terrain_pos = {"pos": [0, 0, floor]} if floor else {}
         self._terrain = root.worldbody.add("geom", name="terrain", type="hfield", hfield="terrain",
-                                           rgba=[*TERRAIN_RGBA, alpha], friction=[1.0, 0.01, 0.001], **obstacle)
+                                           rgba=[*TERRAIN_RGBA, alpha], friction=[ground_mu, 0.01, 0.001],
+                                           **terrain_pos, **obstacle)
         t = WALL_THICKNESS / 2
         inner = half - 2 * t
         # Boundary walls: for contact and the LiDAR, four inward-facing planes on the
@@ -140,10 +147,13 @@ class NavArena(composer.Entity):
         """Write an episode's world into the compiled model's slots."""
         model = physics.model
         spec = self._spec
-        amplitude = max(spec.terrain_amplitude, 1e-3)
+        floor, ceiling = spec.terrain_range
         hid = physics.bind(self._hfield).element_id
         adr, nr, nc = model.hfield_adr[hid], model.hfield_nrow[hid], model.hfield_ncol[hid]
-        model.hfield_data[adr:adr + nr * nc] = (world.heights / amplitude).ravel()
+        if floor:
+            model.hfield_data[adr:adr + nr * nc] = ((world.heights - floor) / (ceiling - floor)).ravel()
+        else:
+            model.hfield_data[adr:adr + nr * nc] = (world.heights / ceiling).ravel()
         self._place(physics, self._boxes, world.boxes, kind="box")
         self._place(physics, self._cylinders, world.cylinders, kind="cylinder")
         if len(self._rocks):

@@ -35,6 +35,9 @@ class StaticMap:
     clearance: np.ndarray
     cell_size: float
     origin: tuple[float, float]
+    cost: np.ndarray | None = None
+    """Optional planning cost per metre of each cell (>= 1; the v2 tiers' terrain
+    traversability cost). Only planners that ask for it use it; SPL's L_i is a length."""
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -79,11 +82,13 @@ class StaticMap:
         """True if every point of segment a-b has clearance above ``radius``."""
         return bool(self.lines_are_free(a, np.asarray(b, float)[None], radius)[0])
 
-    def lines_are_free(self, a, ends, radius: float) -> np.ndarray:
+    def lines_are_free(self, a, ends, radius: float, cost_bounds=None) -> np.ndarray:
         """:meth:`line_is_free` for the segments from ``a`` to each row of ``ends`` ``(K, 2)``.
 
         Every segment is sampled at the same points, with the same arithmetic, as
         :meth:`line_is_free` samples it alone, so the answers agree bit for bit.
+        With ``cost_bounds`` (one per segment), a segment must also keep every sample's
+        :attr:`cost` at or below its bound.
         """
         a = np.asarray(a, float)
         d = np.asarray(ends, float).reshape(-1, 2) - a
@@ -97,6 +102,8 @@ class StaticMap:
         pts = a + t[:, None] * np.repeat(d, counts, axis=0)
         rows, cols = self.world_to_cells(pts)
         ok = self.clearance[rows, cols] > radius
+        if cost_bounds is not None:
+            ok &= self.cost[rows, cols] <= np.repeat(np.asarray(cost_bounds, float), counts)
         starts = np.zeros(len(counts), dtype=np.intp)
         np.cumsum(counts[:-1], out=starts[1:])
         return np.logical_and.reduceat(ok, starts)
@@ -120,7 +127,7 @@ def _cell_centres(n: int, arena_half: float, cell_size: float):
     return centres, gx, gy
 
 
-def build_static_map(boxes, cylinders, arena_half: float, cell_size: float) -> StaticMap:
+def build_static_map(boxes, cylinders, arena_half: float, cell_size: float, blocked=None, cost=None) -> StaticMap:
     """Rasterise obstacles onto the grid.
 
     Args:
@@ -128,6 +135,9 @@ def build_static_map(boxes, cylinders, arena_half: float, cell_size: float) -> S
       cylinders: iterable of (x, y, radius) footprints.
       arena_half: half side of the square arena, m.
       cell_size: grid resolution, m.
+      blocked: optional boolean grid of cells that are occupied for another reason
+        (untraversable terrain).
+      cost: optional planning cost per metre of each cell (see ``StaticMap.cost``).
     """
     n = int(round(2 * arena_half / cell_size))
     origin = (-arena_half, -arena_half)
@@ -159,9 +169,11 @@ def build_static_map(boxes, cylinders, arena_half: float, cell_size: float) -> S
         occ[w] |= (gx[w] - x) ** 2 + (gy[w] - y) ** 2 <= r * r
     # The arena edge itself is a wall: treat the outermost ring as occupied.
     occ[0, :] = occ[-1, :] = occ[:, 0] = occ[:, -1] = True
+    if blocked is not None:
+        occ |= blocked
     clearance = ndimage.distance_transform_edt(~occ) * cell_size
     return StaticMap(occupancy=occ, clearance=clearance.astype(np.float32),
-                     cell_size=cell_size, origin=origin)
+                     cell_size=cell_size, origin=origin, cost=cost)
 
 
 @functools.lru_cache(maxsize=4)
@@ -183,7 +195,7 @@ def _grid_moves(rows: int, cols: int, cell_size: float):
     return dst, weight
 
 
-def _grid_graph(free: np.ndarray, cell_size: float) -> csr_matrix:
+def _grid_graph(free: np.ndarray, cell_size: float, cost=None) -> csr_matrix:
     # The 8-connected move graph over free cells. A diagonal move also needs both
     # orthogonal cells it passes (no corner cutting). Edges are ordered by (source
     # cell, _NEIGHBOURS direction) -- the order Dijkstra's tie-breaking sees, so it
@@ -205,23 +217,32 @@ def _grid_graph(free: np.ndarray, cell_size: float) -> csr_matrix:
     dst, weight = _grid_moves(rows, cols, float(cell_size))
     indptr = np.zeros(rows * cols + 1, dtype=np.int32)
     np.cumsum(counts.ravel(), out=indptr[1:])
-    return csr_matrix((weight[ok], dst[ok], indptr), shape=(rows * cols, rows * cols))
+    weights = weight[ok]
+    if cost is not None:
+        # A move costs its length times the mean cost per metre of its two cells.
+        flat = np.asarray(cost, float).ravel()
+        src = np.repeat(np.arange(rows * cols), len(_NEIGHBOURS))[ok]
+        weights = weights * 0.5 * (flat[src] + flat[dst[ok]])
+    return csr_matrix((weights, dst[ok], indptr), shape=(rows * cols, rows * cols))
 
 
-def distance_field(static_map: StaticMap, start_xy, radius: float):
+def distance_field(static_map: StaticMap, start_xy, radius: float, use_cost: bool = False):
     """Grid geodesic distances (m) from ``start_xy`` over cells free at ``radius``.
 
+    With ``use_cost`` (and a map that has a :attr:`StaticMap.cost`) the distances
+    are cost-weighted: each metre counts its cells' cost.
     Returns (distances[rows, cols] with inf where unreachable, predecessors).
     """
     free = static_map.free(radius)
-    graph = _grid_graph(free, static_map.cell_size)
+    cost = static_map.cost if use_cost else None
+    graph = _grid_graph(free, static_map.cell_size, cost)
     r, c = static_map.world_to_cell(start_xy)
     source = r * static_map.shape[1] + c
     dist, pred = dijkstra(graph, directed=True, indices=source, return_predecessors=True)
     return dist.reshape(static_map.shape), pred
 
 
-def shortest_path(static_map: StaticMap, start_xy, goal_xy, radius: float, field=None):
+def shortest_path(static_map: StaticMap, start_xy, goal_xy, radius: float, field=None, use_cost: bool = False):
     """Shortest collision-free path from start to goal for a disc of ``radius``.
 
     An 8-connected Dijkstra on the inflated grid gives the topology; a greedy
@@ -232,8 +253,12 @@ def shortest_path(static_map: StaticMap, start_xy, goal_xy, radius: float, field
     Args:
       field: optional (distances, predecessors) from :func:`distance_field` for the
         same start and radius, to reuse one Dijkstra run.
+      use_cost: plan on the map's traversability cost (v2 terrain) instead of length
+        alone: the cheapest path, and string pulling only where a shortcut costs
+        no more per metre than the stretch of path it replaces. SPL's L_i never uses it.
     """
-    dist, pred = field if field is not None else distance_field(static_map, start_xy, radius)
+    use_cost = use_cost and static_map.cost is not None
+    dist, pred = field if field is not None else distance_field(static_map, start_xy, radius, use_cost)
     gr, gc = static_map.world_to_cell(goal_xy)
     if not np.isfinite(dist[gr, gc]):
         return None
@@ -247,10 +272,10 @@ def shortest_path(static_map: StaticMap, start_xy, goal_xy, radius: float, field
     cells = np.array(cells)
     pts = static_map.cell_to_world(cells // cols, cells % cols)
     pts = np.concatenate([np.asarray(start_xy, float)[None], pts[1:-1], np.asarray(goal_xy, float)[None]])
-    return _string_pull(static_map, pts, radius)
+    return _string_pull(static_map, pts, radius, use_cost)
 
 
-def _string_pull(static_map: StaticMap, pts: np.ndarray, radius: float) -> np.ndarray:
+def _string_pull(static_map: StaticMap, pts: np.ndarray, radius: float, use_cost: bool = False) -> np.ndarray:
     # Greedy forward shortcutting: from each anchor, extend while the straight
     # segment stays in free space. Each point is tested about once: O(n) checks.
     # The checks from one anchor run in batches of growing size (lines_are_free);
@@ -258,12 +283,20 @@ def _string_pull(static_map: StaticMap, pts: np.ndarray, radius: float) -> np.nd
     # would, and checks past it are discarded.
     out = [pts[0]]
     i, n = 0, len(pts)
+    point_cost = None
+    if use_cost:
+        rows, cols = static_map.world_to_cells(pts)
+        point_cost = static_map.cost[rows, cols].astype(float)
     while i < n - 1:
         j = i + 1
         batch = 8
         while j + 1 < n:
             ends = pts[j + 1:j + 1 + batch]
-            free = static_map.lines_are_free(pts[i], ends, radius)
+            bounds = None
+            if point_cost is not None:
+                # A shortcut may not cross ground costlier than the path it replaces.
+                bounds = np.maximum.accumulate(point_cost[i:j + 1 + len(ends)])[j + 1 - i:] + 1e-6
+            free = static_map.lines_are_free(pts[i], ends, radius, bounds)
             if not free.all():
                 j += int(np.argmin(free))  # first blocked end is pts[j + 1 + argmin]
                 break

@@ -45,6 +45,8 @@ class DiffDriveRobot(composer.Entity):
                               self._mjcf_root.find("joint", "right_wheel")]
         self._actuators = [self._mjcf_root.find("actuator", "left_wheel"),
                            self._mjcf_root.find("actuator", "right_wheel")]
+        self._wheel_geoms = [self._mjcf_root.find("geom", "left_wheel"),
+                             self._mjcf_root.find("geom", "right_wheel")]
 
     @property
     def mjcf_model(self):
@@ -60,6 +62,16 @@ class DiffDriveRobot(composer.Entity):
     def rangefinders(self):
         """One rangefinder sensor element per beam, in beam order."""
         return self._rangefinders
+
+    @property
+    def wheel_joints(self):
+        """(left, right) wheel hinge joints."""
+        return self._wheel_joints
+
+    @property
+    def wheel_geoms(self):
+        """(left, right) wheel collision geoms (their friction is the tyre's)."""
+        return self._wheel_geoms
 
     @property
     def actuators(self):

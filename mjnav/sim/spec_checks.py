@@ -53,6 +53,25 @@ def _pair(value, name, lo=0.0, hi=math.inf):
     return problem
 
 
+_FEATURE_PAIRS = ("mesa_height", "mesa_size", "ramp_grade_deg", "ridge_height", "ridge_slope_deg", "step_height",
+                  "ditch_depth", "ditch_width", "crater_radius", "crater_depth", "rough_amplitude",
+                  "boulder_radius", "boulder_height", "patch_radius")
+_FEATURE_PAIR_MAX = {"mesa_height": 0.6, "ridge_height": 0.6, "step_height": 0.6, "ditch_depth": 0.6,
+                     "crater_depth": 0.6, "rough_amplitude": 0.6, "boulder_height": 0.6, "ramp_grade_deg": 89.0,
+                     "ridge_slope_deg": 89.0}
+
+
+def _feature_problems(f):
+    """Why the terrain features cannot be composed, one message at a time."""
+    counts = ("mesas", "ridges", "steps", "ditches", "craters", "rough_patches", "boulder_fields",
+              "mud_patches", "ice_patches")
+    yield from (_number(getattr(f, c), f"features.{c}", 0, 50, integer=True) for c in counts)
+    yield _number(f.boulders_per_field, "features.boulders_per_field", 0, 200, integer=True)
+    yield from (_pair(getattr(f, p), f"features.{p}", 0.0, _FEATURE_PAIR_MAX.get(p, 10.0)) for p in _FEATURE_PAIRS)
+    yield from (_number(getattr(f, m), f"features.{m}", 0, 5, above=True)
+                for m in ("ground_friction", "mud_friction", "ice_friction"))
+
+
 def spec_problems(s: "TierSpec", component_types: Mapping[str, type]):
     """Why ``s`` cannot build a sound world, one message at a time: each field on its
     own first, then how fields depend on each other (only once every field is sane)."""
@@ -92,6 +111,10 @@ def spec_problems(s: "TierSpec", component_types: Mapping[str, type]):
         _number(s.physics_dt, "physics_dt", 0, above=True),
         _number(s.goal_radius, "goal_radius", 0, above=True),
         _number(s.tip_limit_deg, "tip_limit_deg", 0, 180, above=True),
+        _number(s.stuck_time_s, "stuck_time_s", 0, 3600),
+        _number(s.stuck_distance, "stuck_distance", 0, 10, above=True),
+        None if isinstance(s.flat_terrain, bool) else "flat_terrain must be true or false",
+        *_feature_problems(s.features),
     ])
     scan_plane = r.wheel_radius + lidar.mount_height  # above the ground the robot stands on
     cells, substeps = s.arena_size / s.map_cell, s.control_dt / s.physics_dt
@@ -108,9 +131,10 @@ def spec_problems(s: "TierSpec", component_types: Mapping[str, type]):
         (a.turn_rate <= r.max_angular_speed,
          "actions.turn_rate must not exceed robot.max_angular_speed (the robot would clip it)"),
         (lidar.quantum <= lidar.max_range, "lidar.quantum must not exceed lidar.max_range"),
-        (s.terrain_amplitude + scan_plane < OBSTACLE_TOP,
-         f"terrain_amplitude must be below {OBSTACLE_TOP - scan_plane:.2f} m: on the highest ground the "
-         f"LiDAR plane ({scan_plane:g} m up) would pass over the {OBSTACLE_TOP:g} m tall obstacles"),
+        (s.terrain_range[1] + scan_plane < OBSTACLE_TOP,
+         f"terrain_amplitude plus the tallest terrain feature must be below {OBSTACLE_TOP - scan_plane:.2f} m, "
+         f"got {s.terrain_range[1]:g} m: on the highest ground the LiDAR plane ({scan_plane:g} m up) would "
+         f"pass over the {OBSTACLE_TOP:g} m tall obstacles"),
         (s.rock_size[1] < scan_plane,
          f"rock_size max must be below the LiDAR plane, {scan_plane:g} m (the LiDAR does not see rocks)"),
         (s.terrain_bump_scale[1] <= s.arena_size, "terrain_bump_scale max must not exceed arena_size"),

@@ -75,6 +75,9 @@ class RewardSpec:
     tipover: float = -120.0
     """Rolling or pitching past the limit; the paper is silent, mjnav charges a
     collision's penalty so tipping is never cheaper than crashing (mjnav choice)."""
+    stuck: float = -120.0
+    """Making no progress for ``TierSpec.stuck_time_s`` (v2 tiers); charged like a
+    collision so that getting stuck is never cheaper than crashing (mjnav choice)."""
 
 
 @dataclass(frozen=True)
@@ -98,6 +101,84 @@ class LidarSpec:
     """Whether beams hit the terrain heightfield. Off by default: ground returns are
     removed (see README, 'LiDAR'), which also avoids MuJoCo's ~110 us per-ray
     heightfield test (FACTS.md)."""
+
+
+@dataclass(frozen=True)
+class TerrainFeatures:
+    """Heightfield features and ground surfaces composed per world (the v2 tiers).
+
+    Every count is 0 in the v1 tiers, whose terrain is the rolling hills alone.
+    Features are drawn from their own random stream, so the obstacles, movers,
+    passages and goal distances of a world follow the same draws with or without
+    them. Sizes are mjnav choices, graded against the robot's analytic limits
+    (``mjnav.sim.limits``): each kind has some instances a wheeled robot can
+    drive and some it cannot.
+    """
+
+    mesas: int = 0
+    """Plateaus with one ramp side (drivable or not) and steep cliff sides."""
+    mesa_height: tuple[float, float] = (0.2, 0.4)
+    """Plateau height range, m."""
+    mesa_size: tuple[float, float] = (1.5, 3.0)
+    """Plateau half-extent range, m."""
+    ramp_grade_deg: tuple[float, float] = (10.0, 50.0)
+    """Ramp grade range, degrees; the robot climbs about 37 on ordinary ground."""
+    ridges: int = 0
+    """Long embankments whose flanks are side slopes, gentle or steep."""
+    ridge_height: tuple[float, float] = (0.15, 0.45)
+    """Embankment height range, m."""
+    ridge_slope_deg: tuple[float, float] = (15.0, 60.0)
+    """Flank slope range, degrees."""
+    steps: int = 0
+    """Straight ledges: the ground on one side is higher by a step."""
+    step_height: tuple[float, float] = (0.03, 0.2)
+    """Ledge height range, m (heightfield cells make a step a one-cell ramp)."""
+    ditches: int = 0
+    """Straight trenches across the ground."""
+    ditch_depth: tuple[float, float] = (0.1, 0.35)
+    """Trench depth range, m."""
+    ditch_width: tuple[float, float] = (0.4, 1.2)
+    """Trench width range, m."""
+    craters: int = 0
+    """Round bowls with a raised rim."""
+    crater_radius: tuple[float, float] = (0.8, 2.0)
+    """Crater radius range, m."""
+    crater_depth: tuple[float, float] = (0.15, 0.4)
+    """Crater depth range, m."""
+    rough_patches: int = 0
+    """Patches of random bumps on the heightfield grid."""
+    rough_amplitude: tuple[float, float] = (0.02, 0.08)
+    """Rough patches' peak-to-trough height range, m."""
+    boulder_fields: int = 0
+    """Fields of heightfield boulders comparable to the wheel radius."""
+    boulders_per_field: int = 10
+    """Boulders in each field."""
+    boulder_radius: tuple[float, float] = (0.1, 0.3)
+    """Boulder footprint radius range, m (the wheel radius is 0.08 m)."""
+    boulder_height: tuple[float, float] = (0.03, 0.25)
+    """Boulder height range, m: the low ones are driven over, the high ones not."""
+    patch_radius: tuple[float, float] = (1.0, 2.5)
+    """Radius range of rough, boulder, mud and ice patches, m."""
+    mud_patches: int = 0
+    """Low-friction mud patches."""
+    ice_patches: int = 0
+    """Very low friction ice patches."""
+    ground_friction: float = 1.2
+    """Wheel/ground friction on ordinary ground (the v1 wheel's 1.2, which wins MuJoCo's
+    max rule against the v1 terrain's 1.0)."""
+    mud_friction: float = 0.5
+    """Wheel/ground friction on mud."""
+    ice_friction: float = 0.15
+    """Wheel/ground friction on ice."""
+
+    @property
+    def any(self) -> bool:
+        """Whether this composes anything beyond the rolling hills."""
+        return any(getattr(self, f) for f in _FEATURE_COUNTS)
+
+
+_FEATURE_COUNTS = ("mesas", "ridges", "steps", "ditches", "craters", "rough_patches", "boulder_fields",
+                   "mud_patches", "ice_patches")
 
 
 @dataclass(frozen=True)
@@ -150,6 +231,16 @@ class TierSpec:
     """Success when the chassis centre is within this planar distance of the goal, m."""
     tip_limit_deg: float = 60.0
     """Roll or pitch beyond this ends the episode, degrees."""
+    stuck_time_s: float = 0.0
+    """An episode ends as ``stuck`` when the robot has stayed within ``stuck_distance`` of
+    one point for this many seconds (wedged, spinning its wheels or dithering on the
+    spot); 0 turns the check off (the v1 tiers)."""
+    stuck_distance: float = 0.25
+    """Planar displacement (m) below which the robot counts as making no progress."""
+    flat_terrain: bool = False
+    """Draw the world as usual but flatten its terrain: zero heights, ordinary ground
+    friction everywhere (the terrain-versus-flat comparison; never a published tier)."""
+    features: TerrainFeatures = field(default_factory=TerrainFeatures)
     robot: RobotSpec = field(default_factory=RobotSpec)
     actions: ActionSpec = field(default_factory=ActionSpec)
     reward: RewardSpec = field(default_factory=RewardSpec)
@@ -171,6 +262,20 @@ class TierSpec:
         return self.arena_size / 2.0
 
     @property
+    def terrain_range(self) -> tuple[float, float]:
+        """(floor, ceiling): the lowest and highest terrain height (m) a world of the
+        tier can have. The heightfield geom sits at the floor and spans up to the
+        ceiling; v1 tiers span [0, terrain_amplitude]."""
+        f = self.features
+        if not f.any:
+            return 0.0, max(self.terrain_amplitude, 1e-3)
+        depth = max(f.ditch_depth[1] if f.ditches else 0.0, f.crater_depth[1] if f.craters else 0.0)
+        rise = max(f.mesa_height[1] if f.mesas else 0.0, f.ridge_height[1] if f.ridges else 0.0,
+                   f.step_height[1] if f.steps else 0.0, f.boulder_height[1] if f.boulder_fields else 0.0,
+                   f.rough_amplitude[1] if f.rough_patches else 0.0)
+        return -(depth + 0.02), self.terrain_amplitude + rise
+
+    @property
     def id(self) -> str:
         """Versioned id, e.g. ``medium-v1``."""
         return f"{self.name}-{self.version}"
@@ -178,14 +283,15 @@ class TierSpec:
     def validate(self) -> "TierSpec":
         """Raise MjnavError, naming the field, on a value that cannot build a sound world
         (before MuJoCo or the world generator sees it); return the spec otherwise."""
-        components = {"robot": RobotSpec, "actions": ActionSpec, "reward": RewardSpec, "lidar": LidarSpec}
+        components = {"robot": RobotSpec, "actions": ActionSpec, "reward": RewardSpec, "lidar": LidarSpec,
+                      "features": TerrainFeatures}
         problem = next(spec_problems(self, components), None)
         if problem is not None:
             raise MjnavError(f"invalid tier spec {self.name!r}: {problem}")
         return self
 
 
-TIERS: Mapping[str, TierSpec] = {
+_V1: Mapping[str, TierSpec] = {
     # Milder than the paper's setting: gentle terrain, fewer and slower-moving obstacles.
     "low": TierSpec(
         name="low", version="v1",
@@ -214,6 +320,53 @@ TIERS: Mapping[str, TierSpec] = {
         n_passages=3, n_chicanes=2, passage_gap=0.8,
     ),
 }
+
+
+
+
+def _v2(v1: TierSpec, **features) -> TierSpec:
+    # v2 keeps v1's obstacles, movers, passages and goal distances and adds terrain
+    # features, surfaces and the stuck ending (issue 12).
+    return dataclasses.replace(v1, version="v2", stuck_time_s=10.0, features=TerrainFeatures(**features))
+
+
+_V2: Mapping[str, TierSpec] = {
+    "low": _v2(_V1["low"], mesas=1, ridges=1, steps=2, ditches=1, craters=1, rough_patches=1,
+               boulder_fields=1, mud_patches=1, ice_patches=1),
+    "medium": _v2(_V1["medium"], mesas=2, ridges=2, steps=3, ditches=2, craters=2, rough_patches=2,
+                  boulder_fields=2, mud_patches=2, ice_patches=1),
+    "high": _v2(_V1["high"], mesas=3, ridges=3, steps=4, ditches=3, craters=3, rough_patches=3,
+                boulder_fields=3, mud_patches=2, ice_patches=2),
+}
+
+TIER_VERSIONS: Mapping[str, Mapping[str, TierSpec]] = {
+    name: {"v1": _V1[name], "v2": _V2[name]} for name in _V1}
+"""Every published version of every tier: ``TIER_VERSIONS["high"]["v1"]``."""
+LATEST_VERSION = "v2"
+"""The version a bare tier name means."""
+TIERS: Mapping[str, TierSpec] = {name: versions[LATEST_VERSION] for name, versions in TIER_VERSIONS.items()}
+"""The newest version of each tier, by name (``low``, ``medium``, ``high``)."""
+TIER_IDS: tuple[str, ...] = tuple(spec.id for versions in TIER_VERSIONS.values() for spec in versions.values())
+"""Every published tier id, e.g. ``low-v1``, ``low-v2``."""
+
+
+def tier_names(version: str | None = None) -> list[str]:
+    """The ids of one version's tiers (default: the bare names of the newest)."""
+    if version is None:
+        return list(TIERS)
+    return [f"{name}-{version}" for name in TIER_VERSIONS]
+
+
+def resolve_tier(tier: str) -> TierSpec:
+    """A tier by name (its newest version) or by id (``high-v1``); MjnavError otherwise."""
+    if isinstance(tier, str):
+        if tier in TIERS:
+            return TIERS[tier]
+        name, _, version = tier.rpartition("-")
+        if name in TIER_VERSIONS and version in TIER_VERSIONS[name]:
+            return TIER_VERSIONS[name][version]
+    raise MjnavError(f"unknown tier {tier!r}; valid tiers: {', '.join(TIERS)} (newest, {LATEST_VERSION}) "
+                     f"or a versioned id: {', '.join(TIER_IDS)}")
 
 
 def _override_field(value: Any, field_name: str, new: Any) -> Any:
@@ -259,13 +412,31 @@ def apply_overrides(spec: Any, overrides: Mapping[str, Any]) -> Any:
 
 
 def get_tier(tier: "str | TierSpec", **overrides: Any) -> TierSpec:
-    """Look up a tier by name (or take a spec) and apply overrides, validated."""
-    if isinstance(tier, TierSpec):
-        spec = tier
-    else:
-        if tier not in TIERS:
-            raise MjnavError(f"unknown tier {tier!r}; valid tiers: {', '.join(TIERS)}")
-        spec = TIERS[tier]
+    """Look up a tier by name (newest version) or id (``high-v1``), or take a spec, and
+    apply overrides, validated."""
+    spec = tier if isinstance(tier, TierSpec) else resolve_tier(tier)
     if overrides:
         spec = apply_overrides(spec, overrides)
     return spec.validate()
+
+
+def expand_tiers(arg: str) -> list[str]:
+    """A command line's ``--tier``: ``all`` (the newest version of every tier),
+    ``all-v1`` (every tier at one version), a tier name (its newest version) or a
+    versioned id such as ``high-v1``. Returns the tier names or ids to run."""
+    if arg == "all":
+        return tier_names()
+    if isinstance(arg, str) and arg.startswith("all-"):
+        version = arg[len("all-"):]
+        if all(version in versions for versions in TIER_VERSIONS.values()):
+            return tier_names(version)
+    if arg in TIERS or arg in TIER_IDS:
+        return [arg]
+    versions = sorted({v for versions in TIER_VERSIONS.values() for v in versions})
+    raise MjnavError(f"unknown tier {arg!r}; valid: {', '.join(TIERS)} (newest, {LATEST_VERSION}), "
+                     f"a versioned id ({', '.join(TIER_IDS)}), all, or {', '.join('all-' + v for v in versions)}")
+
+
+TIER_HELP = (f"{', '.join(TIERS)} (the newest version, {LATEST_VERSION}), a versioned id such as high-v1, "
+             f"all, or all-v1")
+"""``--tier`` help text shared by the commands."""

@@ -16,8 +16,9 @@ import numpy as np
 
 from mjnav.errors import MjnavError
 from mjnav.sim.planning import StaticMap, build_static_map, distance_field, shortest_path_length
-from mjnav.sim.terrain import generate_terrain, terrain_height
+from mjnav.sim.terrain import generate_features, generate_terrain, terrain_height
 from mjnav.sim.tiers import TierSpec
+from mjnav.sim.traversability import TraversabilityMap, traversability_map
 
 WALL_THICKNESS = 0.15
 """Half-thickness is half this; arena walls and passage walls alike, m."""
@@ -90,10 +91,16 @@ class World:
     goal: np.ndarray  # (x, y)
     static_map: StaticMap
     shortest_path_length: float  # L for SPL, m
+    friction: np.ndarray  # (N+1, N+1) wheel/ground friction on the heightfield grid (v1: uniform)
+    traversability: TraversabilityMap  # slope, step, roughness, friction, traversable, cost per map cell
 
     def terrain_height(self, xy) -> np.ndarray:
         """Bilinear terrain height (m) at world points (..., 2)."""
         return terrain_height(self.heights, self.spec, xy)
+
+    def surface_friction(self, xy) -> np.ndarray:
+        """Bilinear wheel/ground friction at world points (..., 2)."""
+        return terrain_height(self.friction, self.spec, xy)
 
     def mover_trajectories(self, n_samples: int, dt: float) -> np.ndarray:
         """(n_samples, n_movers, 3) mocap positions at t = k * dt."""
@@ -111,7 +118,10 @@ class World:
         """SHA-256 over every array that defines the world (terrain, obstacles, paths, start, goal)."""
         h = hashlib.sha256()
         h.update(self.spec.id.encode())
-        for arr in (self.heights, self.boxes, self.cylinders, self.rocks, self.start, self.goal):
+        arrays = [self.heights, self.boxes, self.cylinders, self.rocks, self.start, self.goal]
+        if self.spec.features.any:  # v1 fingerprints predate surfaces; their friction is uniform
+            arrays.append(self.friction)
+        for arr in arrays:
             h.update(np.ascontiguousarray(arr, dtype=np.float64).tobytes())
         for m in self.movers:
             h.update(m.kind.encode())
@@ -338,13 +348,35 @@ def generate_world(spec: TierSpec, seed: int) -> World:
         raise MjnavError(f"world seed must be a non-negative integer, got {seed!r}")
     rng = np.random.default_rng(np.random.SeedSequence([int(seed), 0x6D6A6E6176]))
     heights = generate_terrain(spec, rng)
+    features = spec.features.any
+    friction = np.full(heights.shape, spec.features.ground_friction)
+    if features:
+        # Features come from their own stream: the main stream's draws below (obstacles,
+        # debris, start, goal, movers) follow the same sequence as without them.
+        offsets, friction = generate_features(spec, seed)
+        heights = np.clip(heights + offsets, *spec.terrain_range)
+    traversability = traversability_map(heights, friction, spec)
     static_boxes, walls, cylinders = _static_obstacles(spec, rng)
     all_boxes = static_boxes + walls
-    static_map = build_static_map(all_boxes + _arena_walls(spec), cylinders, spec.arena_half, spec.map_cell)
+    footprints = all_boxes + _arena_walls(spec)
+    # v2: untraversable ground is occupied for SPL, reachability, spawns and movers alike.
+    blocked, cost = (~traversability.traversable, traversability.cost) if features else (None, None)
+    static_map = build_static_map(footprints, cylinders, spec.arena_half, spec.map_cell, blocked, cost)
     debris_centres, rocks = _debris(spec, static_map, heights, rng)
     start, goal, field = _pick_start_goal(spec, static_map, rng, debris_centres)
     movers = _movers(spec, static_map, rng, start, goal)
     yaw = rng.uniform(-np.pi, np.pi)
+    if spec.flat_terrain:
+        # The same world with its terrain flattened: start, goal, obstacles and movers
+        # as drawn on the real terrain; heights, surfaces and their blocking removed.
+        heights = np.zeros_like(heights)
+        friction = np.full(heights.shape, spec.features.ground_friction)
+        traversability = traversability_map(heights, friction, spec)
+        static_map = build_static_map(footprints, cylinders, spec.arena_half, spec.map_cell)
+        field = None
+        if len(rocks):
+            rocks = rocks.copy()
+            rocks[:, 2] = 0.0
     spl_length = shortest_path_length(static_map, start, goal, spec.robot.footprint_radius, field)
     return World(
         spec=spec, seed=int(seed), heights=heights,
@@ -352,4 +384,5 @@ def generate_world(spec: TierSpec, seed: int) -> World:
         cylinders=np.array(cylinders, dtype=float).reshape(-1, 3), rocks=rocks, movers=movers,
         start=np.array([start[0], start[1], yaw]), goal=np.asarray(goal, float),
         static_map=static_map, shortest_path_length=spl_length,
+        friction=friction, traversability=traversability,
     )

@@ -32,7 +32,7 @@ from torch import nn
 
 from mjnav.envs.dm import make_env
 from mjnav.errors import MjnavError
-from mjnav.sim.tiers import TIERS, get_tier
+from mjnav.sim.tiers import get_tier, resolve_tier
 from mjnav.sim.world import generate_world
 from mjnav.tasks.spaces import N_ACTIONS, STATE_SIZE
 from mjnav.training.dqn import DQNConfig, train
@@ -167,8 +167,7 @@ def run_train_perf(tier: str = "medium", frames: int = 16000, num_envs: int = 8,
       seed: seed.
       **config: further ``DQNConfig`` fields (e.g. ``compile=False``).
     """
-    if tier not in TIERS:
-        raise MjnavError(f"unknown tier {tier!r}; valid tiers: {', '.join(TIERS)}")
+    resolve_tier(tier)
     if frames <= 0 or collect_frames <= 0:
         raise MjnavError("frames and collect_frames must be > 0")
     base = {"learning_starts": 1000, **config, "tier": tier, "seed": seed, "utd_ratio": 1.0, "eval_episodes": 0,

@@ -4,8 +4,15 @@
 ``mujoco.Renderer`` owns the offscreen GL context, the scene and the pixel
 read-back (see :mod:`mjnav.tools.gl`); this module adds what MuJoCo does not
 draw: the goal beacon, the LiDAR scan the agent saw (beams to their hit points),
-the trail driven so far, a heading arrow and a height-coloured map in the top
+the trail driven so far, a heading arrow and a map of the ground in the top
 view, and a caption with the step and the outcome.
+
+The top view's ground map depends on the tier. The v1 tiers' rolling hills are a
+40 x 40 grid of height-coloured tiles. Tiers with terrain features (v2) are shaded
+from the world's own data at the traversability map's 0.1 m cells: height colour
+darkened by slope, mud brown, ice pale blue, and untraversable ground tinted red;
+cells of one quantised colour are merged into rectangles, so the map costs a few
+thousand geoms at most (:data:`TERRAIN_GEOM_BUDGET`).
 
 Two details of the simulation shape the renderer:
 
@@ -27,6 +34,7 @@ import numpy as np
 
 from mjnav.errors import MjnavError
 from mjnav.sim.geometry import beam_angles
+from mjnav.sim.traversability import traversability_map
 from mjnav.tools.gl import open_renderer, render_with_caption, upload_hfield
 
 VIEWS = ("chase", "top", "both")
@@ -50,6 +58,28 @@ the 20 m arena). The relief is a few cm over metres, too gentle for shading to s
 from 27 m up, so height is shown as colour instead."""
 _LOW_RGB = np.array([0.24, 0.30, 0.20], np.float32)
 _HIGH_RGB = np.array([0.86, 0.76, 0.52], np.float32)
+TERRAIN_GEOM_BUDGET = 4000
+"""Most boxes the top view's map of a featured (v2) terrain may use. The map is drawn
+at the traversability map's cells (0.1 m) when its merged rectangles fit, else at
+2 x 2, 4 x 4 or 8 x 8 cells (0.2, 0.4, 0.8 m; the 0.4 m map has 2500 boxes at most
+on the 20 m arena)."""
+_LEVELS = 8
+"""Height colours of the v2 map, over the tier's whole terrain range (the same colour
+is the same height in every world of a tier)."""
+_SLOPE_STEPS_DEG = (6.0, 15.0, 30.0)
+"""Slopes (degrees, at the robot's scale) where the v2 map's shading darkens a step."""
+_SLOPE_SHADE = (1.0, 0.8, 0.62, 0.45)
+"""Brightness of ground flatter than the first step, ..., steeper than the last."""
+_MUD_RGB = np.array([0.45, 0.29, 0.13], np.float32)
+_ICE_RGB = np.array([0.74, 0.88, 1.0], np.float32)
+BLOCKED_RGB = np.array([0.86, 0.05, 0.30], np.float32)
+"""The tint of untraversable ground in the v2 map (a crimson, set apart from the
+LiDAR's red hit points)."""
+_LEGEND = "red no-go, brown mud, blue ice"
+"""The caption's line naming the v2 map's colours."""
+_BLOCKED_MIX = 0.7
+"""Untraversable cells: this much :data:`BLOCKED_RGB`, the rest their ground's colour
+(two height tones, unshaded, so that blocked regions merge into few boxes)."""
 _MAX_BEAM_LINES = 90
 """Beams drawn as lines per frame (every k-th beam); every hit point is drawn."""
 _SUN_DIR = np.array([-0.8, -0.4, -0.48]) / np.linalg.norm([-0.8, -0.4, -0.48])
@@ -106,12 +136,13 @@ class EpisodeRenderer:
         angles = beam_angles(beams)
         self._beam_dirs = np.stack([np.cos(angles), np.sin(angles), np.zeros(beams)])  # body frame
         self._beam_stride = max(1, math.ceil(beams / _MAX_BEAM_LINES))
-        # Room for the decorations: beams and hit points, the trail, the height map.
-        self._extra_geoms = 2 * beams + self._spec.max_steps + _HEIGHT_TILES ** 2 + 16
+        # Room for the decorations: beams and hit points, the trail, the ground map.
+        self._featured = bool(self._spec.features.any)
+        map_geoms = TERRAIN_GEOM_BUDGET if self._featured else _HEIGHT_TILES ** 2
+        self._extra_geoms = 2 * beams + self._spec.max_steps + map_geoms + 16
         self._trail: list[np.ndarray] = []
         self._world = None
         self._height_tiles: list = []
-        self._tile_half = (0.0, 0.0)
         self._option = mujoco.MjvOption()
         # The LiDAR is drawn from the agent's scan, not from raw sensordata.
         self._option.flags[mujoco.mjtVisFlag.mjVIS_RANGEFINDER] = 0
@@ -150,12 +181,21 @@ class EpisodeRenderer:
                           if i == 0 else self._renderer.render())
         return np.concatenate(images, axis=1)
 
+    @property
+    def map_geoms(self) -> int:
+        """Geoms the top view's ground map uses for the current world."""
+        return len(self._height_tiles)
+
     def upload_terrain(self) -> None:
         """Copy the model's current heightfield to the GL context and rebuild the top
-        view's height map (done automatically whenever the episode's world changes;
+        view's ground map (done automatically whenever the episode's world changes;
         call it after editing ``hfield_data``)."""
         upload_hfield(self._renderer, self._hfield_id)
-        self._height_tiles = self._height_map()
+        world = self._world if self._world is not None else self._env.task.world
+        if self._featured and world is not None:
+            self._height_tiles = self._terrain_map(world)
+        else:
+            self._height_tiles = self._height_map()
 
     def close(self) -> None:
         """Free the GL context (safe to call twice)."""
@@ -207,9 +247,14 @@ class EpisodeRenderer:
         labels = ("step", "outcome", "seed")
         values = (f"{task.step_count}/{spec.max_steps}  {who}",
                   task.outcome.upper() if task.outcome else "running", str(task.world.seed))
+        if self._featured and any(name == "top" for name, _ in self._views):
+            # The v2 map's legend (v1 captions stay as they were).
+            labels += ("map",)
+            values += (_LEGEND,)
         return "\n".join(labels), "\n".join(values)
 
-    def _height_map(self) -> list[tuple[np.ndarray, np.ndarray]]:
+    def _height_map(self) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+        """The v1 height map: 40 x 40 boxes (half-size, centre, rgba) from the heightfield."""
         model, hid = self._model, self._hfield_id
         nrow, ncol = int(model.hfield_nrow[hid]), int(model.hfield_ncol[hid])
         adr = int(model.hfield_adr[hid])
@@ -224,12 +269,54 @@ class EpisodeRenderer:
         centre = model.geom_pos[self._terrain_id]
         xs = centre[0] - half_x + (cols[:-1] + cols[1:] - 1) / (ncol - 1) * half_x
         ys = centre[1] - half_y + (rows[:-1] + rows[1:] - 1) / (nrow - 1) * half_y
+        size = np.array([half_x / _HEIGHT_TILES, half_y / _HEIGHT_TILES, 0.01])
         tiles = []
         for i, y in enumerate(ys):
             for j, x in enumerate(xs):
                 rgb = _LOW_RGB + (_HIGH_RGB - _LOW_RGB) * np.float32(level[i, j])
-                tiles.append((np.array([x, y, -0.02]), np.append(rgb, np.float32(1.0)).astype(np.float32)))
-        self._tile_half = (half_x / _HEIGHT_TILES, half_y / _HEIGHT_TILES)
+                tiles.append((size, np.array([x, y, -0.02]), np.append(rgb, np.float32(1.0)).astype(np.float32)))
+        return tiles
+
+    def _hfield_heights(self) -> np.ndarray:
+        """The model's heightfield in metres, (nrow, ncol), rows along +y."""
+        model, hid = self._model, self._hfield_id
+        nrow, ncol = int(model.hfield_nrow[hid]), int(model.hfield_ncol[hid])
+        adr = int(model.hfield_adr[hid])
+        data = model.hfield_data[adr:adr + nrow * ncol].reshape(nrow, ncol).astype(np.float64)
+        # The geom sits at the tier's floor and spans size[2] above it.
+        return float(model.geom_pos[self._terrain_id, 2]) + data * float(model.hfield_size[hid, 2])
+
+    def _terrain_map(self, world) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+        """The v2 ground map: boxes (half-size, centre, rgba) covering the arena."""
+        model, hid = self._model, self._hfield_id
+        spec = world.spec
+        heights = self._hfield_heights()
+        trav = world.traversability
+        if heights.shape != world.heights.shape or not np.allclose(heights, world.heights, rtol=0, atol=1e-4):
+            # hfield_data was edited after the world was written: shade what the physics has.
+            friction = world.friction if world.friction.shape == heights.shape else np.full(
+                heights.shape, spec.features.ground_friction)
+            trav = traversability_map(heights, friction, spec)
+        else:
+            heights = world.heights
+        cell_h = 0.25 * (heights[:-1, :-1] + heights[:-1, 1:] + heights[1:, :-1] + heights[1:, 1:])
+        n_rows, n_cols = cell_h.shape
+        scale, rects = 1, _merge_rectangles(_codes(cell_h, trav.slope, trav.friction, ~trav.traversable, spec))
+        for coarser in (2, 4, 8):
+            if len(rects) <= TERRAIN_GEOM_BUDGET or n_rows % coarser or n_cols % coarser:
+                break
+            scale, rects = coarser, _merge_rectangles(_coarsen(cell_h, trav, spec, coarser))
+        half_x, half_y = float(model.hfield_size[hid, 0]), float(model.hfield_size[hid, 1])
+        centre = model.geom_pos[self._terrain_id]
+        dx, dy = 2 * half_x / n_cols, 2 * half_y / n_rows
+        x0, y0 = centre[0] - half_x, centre[1] - half_y
+        # Below the lowest ground the tier can have: nothing the top camera sees is under it.
+        z = spec.terrain_range[0] - 0.02
+        tiles = []
+        for r0, r1, c0, c1, code in rects:
+            size = np.array([0.5 * (c1 - c0) * scale * dx, 0.5 * (r1 - r0) * scale * dy, 0.01])
+            pos = np.array([x0 + 0.5 * (c0 + c1) * scale * dx, y0 + 0.5 * (r0 + r1) * scale * dy, z])
+            tiles.append((size, pos, _PALETTE[code]))
         return tiles
 
     # ---- scene -------------------------------------------------------------
@@ -283,8 +370,7 @@ class EpisodeRenderer:
         return geom
 
     def _add_height_map(self) -> None:
-        size = [self._tile_half[0], self._tile_half[1], 0.01]
-        for pos, rgba in self._height_tiles:
+        for size, pos, rgba in self._height_tiles:
             self._add_geom(mujoco.mjtGeom.mjGEOM_BOX, size, pos, _IDENTITY, rgba)
 
     def _add_goal(self, top: bool) -> None:
@@ -327,3 +413,85 @@ class EpisodeRenderer:
         rot = data.xmat[self._chassis_id].reshape(3, 3)
         start = data.xpos[self._chassis_id] + np.array([0, 0, 0.5])
         self._add_connector(mujoco.mjtGeom.mjGEOM_ARROW, 0.12, start, start + 0.9 * rot[:, 0], _HEADING_RGBA)
+
+
+# ---- the v2 ground map -----------------------------------------------------------
+def _ground_palette() -> np.ndarray:
+    """RGBA of every colour code: code = ((level * 4 + shade) * 3 + surface) * 2 + blocked."""
+    n_shades = len(_SLOPE_SHADE)
+    palette = np.zeros((_LEVELS * n_shades * 3 * 2, 4), np.float32)
+    for level in range(_LEVELS):
+        for shade in range(n_shades):
+            for surface in range(3):
+                for blocked in range(2):
+                    code = ((level * n_shades + shade) * 3 + surface) * 2 + blocked
+                    base = (_LOW_RGB + (_HIGH_RGB - _LOW_RGB) * np.float32(level / (_LEVELS - 1)),
+                            _MUD_RGB, _ICE_RGB)[surface]
+                    rgb = base * np.float32(_SLOPE_SHADE[shade])
+                    if blocked:
+                        rgb = _BLOCKED_MIX * BLOCKED_RGB + (1 - _BLOCKED_MIX) * rgb
+                    palette[code, :3] = rgb
+                    palette[code, 3] = 1.0
+    return palette
+
+
+_PALETTE = _ground_palette()
+
+
+def _codes(cell_h, slope, friction, blocked, spec) -> np.ndarray:
+    """Per-cell colour codes (indices into ``_PALETTE``) of the v2 map."""
+    floor, ceiling = spec.terrain_range
+    level = np.clip(((cell_h - floor) / (ceiling - floor) * _LEVELS).astype(int), 0, _LEVELS - 1)
+    shade = np.digitize(np.degrees(slope), _SLOPE_STEPS_DEG)
+    f = spec.features
+    surface = np.where(friction <= f.ice_friction + 1e-6, 2, np.where(friction <= f.mud_friction + 1e-6, 1, 0))
+    level = np.where(surface > 0, 0, level)
+    # Blocked ground: two height tones, unshaded, under the tint.
+    level = np.where(blocked, np.where(level >= _LEVELS // 2, _LEVELS - 1, 0), level)
+    shade = np.where(blocked, 0, shade)
+    return ((level * len(_SLOPE_SHADE) + shade) * 3 + surface) * 2 + blocked.astype(int)
+
+
+def _coarsen(cell_h, trav, spec, scale: int) -> np.ndarray:
+    """Colour codes on cells ``scale`` x ``scale`` times larger: mean height, steepest
+    slope, lowest friction; blocked where any of its cells is."""
+    n_rows, n_cols = cell_h.shape
+
+    def pool(a, reduce):
+        return reduce(reduce(a.reshape(n_rows // scale, scale, n_cols // scale, scale), axis=3), axis=1)
+
+    return _codes(pool(cell_h, np.mean), pool(trav.slope, np.max), pool(trav.friction, np.min),
+                  pool(~trav.traversable, np.max), spec)
+
+
+def _merge_rectangles(codes: np.ndarray) -> list[tuple[int, int, int, int, int]]:
+    """Cover a grid of colour codes with rectangles of one code each, greedily: from
+    each uncovered cell, the longest run along its row, then down the rows while the
+    whole run has its code. Returns (row0, row1, col0, col1, code), ends exclusive."""
+    n_rows, n_cols = codes.shape
+    done = np.zeros(codes.shape, bool)
+    # Where each cell's run of equal codes along its row ends.
+    run_end = np.empty(codes.shape, int)
+    run_end[:, -1] = n_cols
+    for j in range(n_cols - 2, -1, -1):
+        run_end[:, j] = np.where(codes[:, j] == codes[:, j + 1], run_end[:, j + 1], j + 1)
+    rects = []
+    for i in range(n_rows):
+        row_done, row_end, row = done[i], run_end[i], codes[i]
+        j = 0
+        while j < n_cols:
+            if row_done[j]:
+                j += 1
+                continue
+            code = int(row[j])
+            end = int(row_end[j])
+            stop = np.flatnonzero(row_done[j:end])
+            if len(stop):
+                end = j + int(stop[0])
+            r = i + 1
+            while r < n_rows and not done[r, j:end].any() and (codes[r, j:end] == code).all():
+                r += 1
+            done[i:r, j:end] = True
+            rects.append((i, r, j, end, code))
+            j = end
+    return rects

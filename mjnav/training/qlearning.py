@@ -25,7 +25,7 @@ from mjnav.agents.qlearning import QLearningConfig, discretise, n_states
 from mjnav.envs.dm import make_env
 from mjnav.errors import MjnavError
 from mjnav.io import write_bytes_atomic
-from mjnav.sim.tiers import TIERS
+from mjnav.sim.tiers import expand_tiers
 from mjnav.tasks.spaces import N_ACTIONS
 
 
@@ -52,11 +52,9 @@ def train(tier: str, episodes: int, seed: int, out_dir, progress: bool = True,
 
     Returns the path of the table file.
     """
-    if tier != "all" and tier not in TIERS:
-        raise MjnavError(f"unknown tier {tier!r}; valid: {', '.join(TIERS)}, all")
+    tiers = tuple(expand_tiers(tier))
     if not isinstance(episodes, int) or episodes <= 0:
         raise MjnavError(f"episodes must be a positive integer, got {episodes!r}")
-    tiers = tuple(TIERS) if tier == "all" else (tier,)
     rng = np.random.default_rng(np.random.SeedSequence([seed, 0x51]))
     envs = [make_env(t, seed=seed + k) for k, t in enumerate(tiers)]
     table = np.zeros((n_states(config), N_ACTIONS))

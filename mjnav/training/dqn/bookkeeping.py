@@ -14,14 +14,20 @@ from mjnav.tasks.spaces import OUTCOME_FLAGS
 from mjnav.training.dqn.checkpoint import Progress
 from mjnav.training.dqn.config import DQNConfig
 
-EPISODE_SCALARS = ("return", "length", "success", "collision", "tipped", "timeout", "spl", "epsilon", "frames")
+EPISODE_SCALARS = ("return", "length", "success", "collision", "tipped", "stuck", "timeout", "spl", "epsilon",
+                   "frames")
 """Scalars logged once per finished episode."""
 
 
 def episode_row(nxt, i: int, t: int, spec: TierSpec, episode_return: float, length: int) -> dict:
     """Return, length, outcome flags and SPL of the episode that world ``i`` ends at time ``t``
-    of the batch's ``next`` TensorDict."""
-    flags = {name: bool(nxt[name][i, t, 0]) for name in OUTCOME_FLAGS}
+    of the batch's ``next`` TensorDict.
+
+    The outcome is the first flag of :data:`OUTCOME_FLAGS` that is set (``stuck``
+    included), else ``timeout``; a flag the batch lacks counts as unset. The record's
+    physics statistics are not measured here (the batch carries none): NaN."""
+    keys = nxt.keys()
+    flags = {name: name in keys and bool(nxt[name][i, t, 0]) for name in OUTCOME_FLAGS}
     record = EpisodeRecord(
         tier=spec.name, tier_version=spec.version, world_seed=-1,  # the batch does not say; SPL does not need it
         agent="dqn", outcome=next((name for name in OUTCOME_FLAGS if flags[name]), "timeout"), steps=length,

@@ -10,7 +10,7 @@ import math
 from dataclasses import dataclass
 
 from mjnav.errors import MjnavError
-from mjnav.sim.tiers import TIERS
+from mjnav.sim.tiers import LATEST_VERSION, TIER_IDS, TIERS, expand_tiers, resolve_tier, tier_names
 
 
 MAX_UTD_RATIO = 64
@@ -25,8 +25,9 @@ MAX_FRAME_STACK = 16
 """Most states ``frame_stack`` may concatenate."""
 MAX_N_STEPS = 32
 """Longest ``n_steps`` return."""
-TRAIN_TIERS = (*TIERS, "all")
-"""Training tiers: one tier, or ``all``: a mixture, world i of the batch on tier i mod 3."""
+TRAIN_TIERS = (*TIERS, *TIER_IDS, "all", *(f"all-{v}" for v in ("v1", "v2")))
+"""Training tiers: one tier (a name means its newest version), or ``all`` / ``all-v1``: a
+mixture, world i of the batch on tier i mod 3."""
 
 
 @dataclass
@@ -99,8 +100,8 @@ class DQNConfig:
     """Episodes between greedy validation runs; best.pt keeps the best one (not in Table 1)."""
     eval_episodes: int = 50
     """Validation episodes per tier: the first N of the tier's validation set (not in Table 1)."""
-    eval_tiers: tuple[str, ...] = ("low", "medium", "high")
-    """Tiers evaluated during training (not in Table 1)."""
+    eval_tiers: tuple[str, ...] = ()
+    """Tiers evaluated during training; empty: every tier at the training tier's version (not in Table 1)."""
     logger: str = "csv"
     """TorchRL logger: csv or tensorboard (not in Table 1)."""
     collector: str = "async"
@@ -151,8 +152,7 @@ class DQNConfig:
         if self.tier not in TRAIN_TIERS:
             raise MjnavError(f"unknown tier {self.tier!r}; valid training tiers: {', '.join(TRAIN_TIERS)}")
         for tier in self.eval_tiers:
-            if tier not in TIERS:
-                raise MjnavError(f"unknown tier {tier!r}; valid tiers: {', '.join(TIERS)}")
+            resolve_tier(tier)
         if self.collector not in COLLECTORS:
             raise MjnavError(f"collector must be one of {', '.join(COLLECTORS)}, got {self.collector!r}")
         if not isinstance(self.compile, bool):
@@ -196,10 +196,19 @@ def preset_config(name: str, **overrides) -> DQNConfig:
     return DQNConfig(**{**PRESETS[name], **overrides})
 
 
+def validation_tiers(cfg: DQNConfig) -> list[str]:
+    """The tiers validated during training: ``cfg.eval_tiers``, or by default every tier
+    at the version of the training tier (bare names for the newest)."""
+    if cfg.eval_tiers:
+        return list(cfg.eval_tiers)
+    version = resolve_tier(world_tiers(cfg)[0]).version
+    return tier_names(None if version == LATEST_VERSION else version)
+
+
 def world_tiers(cfg: DQNConfig) -> list[str]:
     """The tier of each of the ``cfg.num_envs`` training worlds (``all``: tier i mod 3)."""
-    if cfg.tier == "all":
-        names = tuple(TIERS)
+    if cfg.tier == "all" or cfg.tier.startswith("all-"):
+        names = expand_tiers(cfg.tier)
         return [names[i % len(names)] for i in range(cfg.num_envs)]
     return [cfg.tier] * cfg.num_envs
 

@@ -27,7 +27,7 @@ from mjnav.sim.tiers import get_tier
 from mjnav.training.dqn.bookkeeping import EpisodeCounter
 from mjnav.training.dqn.checkpoint import (Progress, open_run, policy_weights, restore_trainer_state, save_atomic,
                                            trainer_state)
-from mjnav.training.dqn.config import DQNConfig, epsilon_after, world_tiers
+from mjnav.training.dqn.config import DQNConfig, epsilon_after, validation_tiers, world_tiers
 from mjnav.training.dqn.curves import plot_curve
 from mjnav.training.dqn.factories import DQNParts, make_collector, make_parts
 from mjnav.training.dqn.logs import make_logger, truncate_scalar_logs
@@ -67,7 +67,7 @@ def train(cfg: DQNConfig | None = None, out_dir: "str | Path | None" = None, res
         truncate_scalar_logs(run_dir / "log", state.episodes)
         del ckpt  # the replay buffer's copy is large
     logger = make_logger(cfg.logger, run_dir / "log")
-    validator = Validator(cfg.eval_tiers, cfg.eval_episodes) if cfg.eval_episodes > 0 else None
+    validator = Validator(validation_tiers(cfg), cfg.eval_episodes) if cfg.eval_episodes > 0 else None
     collector = make_collector(cfg, parts, frames=state.frames)
     if torch_rng is not None:
         # Building a collector draws random numbers (a probe of the policy), as it did

@@ -1,0 +1,141 @@
+"""Optional perception blocks beside the paper's 12-value state.
+
+The paper's state (LiDAR sectors, goal, speeds) stays the default observation.
+Agents that should perceive the terrain ask for extra blocks by name:
+
+``proprio``   float32 (6,)  [0] roll / tip limit (+ = right side down), [1] pitch / tip
+                            limit (+ = nose down), [2] roll rate, [3] pitch rate (body
+                            x and y angular velocity, rad/s, / max_angular_speed),
+                            [4] left and [5] right wheel speed / the wheel speed of full
+                            forward speed (+ = rolling forward). Each clipped to
+                            +-PROPRIO_LIMIT.
+``elevation`` float32 (E*E,) terrain heights on an E x E grid around the robot, in the
+                            robot's heading frame (row-major: rows from behind to
+                            ahead, columns from right to left, so entry [i * E + j]
+                            lies ahead_i ahead and left_j to the left, both
+                            increasing), relative to the chassis origin (the axle)
+                            minus the wheel radius, so flat ground under the robot
+                            reads 0. Sampled straight from the heightfield (bilinear;
+                            points beyond the arena edge take the edge's height), as
+                            legged-locomotion environments sample "measured
+                            heights"; not ray cast, so obstacles and debris rocks
+                            (geoms) do not show, heightfield boulders do. Clipped to
+                            +-``Perception.elevation_limit``.
+
+Both blocks are clipped to sound, documented bounds (as legged_gym clips its measured
+heights), so that the TorchRL specs and Gymnasium spaces built from
+``Perception.bounds`` always hold the observations.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Sequence
+
+import numpy as np
+
+from mjnav.errors import MjnavError
+from mjnav.sim.tiers import TierSpec
+
+PERCEPTION_OPTIONS = ("proprio", "elevation")
+"""The optional observation blocks, by name."""
+PROPRIO_SIZE = 6
+"""Entries of the ``proprio`` block."""
+ELEVATION_GRID = 11
+"""Points per side of the ``elevation`` grid (mjnav choice)."""
+ELEVATION_SPACING = 0.2
+"""Spacing of the ``elevation`` grid, m: 11 points span 2 m, about four robot lengths
+(mjnav choice)."""
+ELEVATION_AHEAD = 0.6
+"""The grid's centre lies this far ahead of the robot, m: it looks mostly forward
+(mjnav choice)."""
+PROPRIO_LIMIT = 5.0
+"""Bound on every ``proprio`` entry (they are clipped to +-this). Driving stays well
+inside: |roll|, |pitch| < 1 until a tip-over ends the episode, wheel speeds about 1 at
+full forward speed (the actuators' control range is 1.6); only a tumbling robot
+reaches it (mjnav choice)."""
+ELEVATION_MARGIN = 0.5
+"""Slack (m) of the ``elevation`` bound beyond the tier's terrain span (mjnav choice)."""
+
+
+def elevation_limit(spec: TierSpec) -> float:
+    """Bound (m) on every ``elevation`` entry: the tier's terrain span (ceiling - floor,
+    the largest difference a grounded robot can read) plus ``ELEVATION_MARGIN`` for a
+    chassis off the ground (on a rock, tipping)."""
+    floor, ceiling = spec.terrain_range
+    return float(ceiling - floor + ELEVATION_MARGIN)
+
+
+def check_perception(options) -> tuple[str, ...]:
+    """The requested blocks as a tuple in canonical order; MjnavError on anything else."""
+    if options is None:
+        return ()
+    if isinstance(options, str):
+        options = (options,)
+    try:
+        requested = list(options)
+    except TypeError:
+        raise MjnavError(f"perception must be a sequence of names from {PERCEPTION_OPTIONS}, "
+                         f"got {options!r}") from None
+    for name in requested:
+        if name not in PERCEPTION_OPTIONS:
+            raise MjnavError(f"unknown perception block {name!r}; valid: {', '.join(PERCEPTION_OPTIONS)}")
+    return tuple(name for name in PERCEPTION_OPTIONS if name in requested)
+
+
+class Perception:
+    """Computes the requested blocks from the robot's state and the episode's world."""
+
+    def __init__(self, spec: TierSpec, options: Sequence[str] = ()):
+        self.spec = spec
+        self.options = check_perception(options)
+        self.elevation_limit = elevation_limit(spec)
+        self.shapes: dict[str, tuple[int, ...]] = {}
+        """Shape of each requested block, by name (canonical order)."""
+        self.bounds: dict[str, tuple[float, float]] = {}
+        """(low, high) of each requested block's entries, by name."""
+        if "proprio" in self.options:
+            self.shapes["proprio"] = (PROPRIO_SIZE,)
+            self.bounds["proprio"] = (-PROPRIO_LIMIT, PROPRIO_LIMIT)
+        if "elevation" in self.options:
+            self.shapes["elevation"] = (ELEVATION_GRID * ELEVATION_GRID,)
+            self.bounds["elevation"] = (-self.elevation_limit, self.elevation_limit)
+        offsets = (np.arange(ELEVATION_GRID) - (ELEVATION_GRID - 1) / 2) * ELEVATION_SPACING
+        ahead, left = np.meshgrid(offsets + ELEVATION_AHEAD, offsets, indexing="ij")
+        self._grid_body = np.stack([ahead.ravel(), left.ravel()], axis=-1)  # (E*E, 2) in the heading frame
+        self._full_wheel_speed = spec.actions.forward_speed / spec.robot.wheel_radius
+
+    @property
+    def grid_offsets(self) -> np.ndarray:
+        """(E*E, 2) the ``elevation`` points in the heading frame: (ahead, left), m."""
+        return self._grid_body.copy()
+
+    def elevation_points(self, x: float, y: float, yaw: float) -> np.ndarray:
+        """(E*E, 2) world x, y of the ``elevation`` points for a robot at (x, y, yaw)."""
+        c, s = math.cos(yaw), math.sin(yaw)
+        gb = self._grid_body
+        pts = np.empty_like(gb)
+        pts[:, 0] = x + c * gb[:, 0] - s * gb[:, 1]
+        pts[:, 1] = y + s * gb[:, 0] + c * gb[:, 1]
+        return pts
+
+    def observe(self, world, chassis_xpos, yaw: float, roll: float, pitch: float, body_angvel,
+                wheel_speeds) -> dict[str, np.ndarray]:
+        """The requested blocks for the current step."""
+        out = {}
+        spec = self.spec
+        if "proprio" in self.options:
+            wx, wy, _wz = body_angvel
+            wl, wr = (float(w) for w in wheel_speeds)
+            proprio = np.array([
+                roll / spec.tip_limit, pitch / spec.tip_limit,
+                wx / spec.robot.max_angular_speed, wy / spec.robot.max_angular_speed,
+                wl / self._full_wheel_speed, wr / self._full_wheel_speed], np.float32)
+            out["proprio"] = np.clip(proprio, -PROPRIO_LIMIT, PROPRIO_LIMIT, out=proprio)
+        if "elevation" in self.options:
+            x, y, z = (float(v) for v in chassis_xpos)
+            heights = world.terrain_height(self.elevation_points(x, y, yaw))
+            elevation = (heights - (z - spec.robot.wheel_radius)).astype(np.float32)
+            limit = self.elevation_limit
+            out["elevation"] = np.clip(elevation, -limit, limit, out=elevation)
+        return out
