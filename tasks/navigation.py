@@ -7,7 +7,7 @@ the mocap obstacles along precomputed trajectories; ``after_substep`` watches fo
 collisions; ``after_step`` casts the LiDAR once, then computes observation, reward
 terms and outcome.
 
-Observations (dict):
+Observations (dict; optional ``proprio`` and ``elevation`` blocks: ``mjnav.tasks.perception``):
   state  float32 (12,)  [0:8] LiDAR sector minima / max_range (sector 0 ahead, CCW)
                         [8]   goal distance / arena diagonal (28.28 m), clipped to 1
                         [9]   heading error to the goal / pi, in [-1, 1] (+ = goal to the left)
@@ -16,11 +16,7 @@ Observations (dict):
   lidar  float32 (B,)   the full scan in m, beam i at 360 i / B degrees CCW from ahead
   pose   float64 (3,)   x, y, yaw (privileged: for classical planners)
   goal   float64 (2,)   goal x, y (privileged)
-Optional perception (``perception=("proprio", "elevation")``, see
-``mjnav.tasks.perception``): ``proprio`` and ``elevation`` blocks beside these.
-
-Per-episode physics statistics (``episode_stats``): maximum |roll| and |pitch|,
-mean wheel slip and the motors' energy, sum of |torque x wheel speed| dt.
+Per-episode physics statistics and the stuck check: ``mjnav.tasks.episode_stats``.
 """
 
 from __future__ import annotations
@@ -34,13 +30,13 @@ from dm_control.composer.observation import observable
 from dm_env import specs
 
 from mjnav.sim.arena import NavArena
-from mjnav.errors import MjnavError
-from mjnav.sim.lidar import ScanProcessor
+from mjnav.sim.lidar import ScanProcessor, ray_cull_candidates
+from mjnav.tasks.episode_stats import EpisodeStats
 from mjnav.tasks.perception import Perception
 from mjnav.sim.robot import DiffDriveRobot, twist_to_wheel_speeds
 from mjnav.seeds import TRAIN_SEED_LIMIT
-from mjnav.tasks.spaces import (ACTION_NAMES, LEFT, N_ACTIONS, REWARD_TERMS, RIGHT, STATE_GOAL_DISTANCE,
-                                STATE_SECTORS, STATE_SIZE)
+from mjnav.tasks.spaces import (LEFT, N_ACTIONS, REWARD_TERMS, RIGHT, STATE_GOAL_DISTANCE, STATE_SECTORS,
+                                STATE_SIZE, parse_action)
 from mjnav.sim.tiers import TierSpec
 from mjnav.sim.world import World, generate_world
 
@@ -98,8 +94,7 @@ class Navigate(composer.Task):
         self.outcome: str | None = None
         # Ground friction follows the world's surface map (v2 tiers; see before_step).
         self._surface_friction = spec.features.any and not spec.flat_terrain
-        # No-progress window in control steps (0: the check is off).
-        self._stuck_steps = int(round(spec.stuck_time_s / spec.control_dt)) if spec.stuck_time_s > 0 else 0
+        self._stats = EpisodeStats(spec)
 
     # ---- composer plumbing -------------------------------------------------
     @property
@@ -142,13 +137,9 @@ class Navigate(composer.Task):
 
     @property
     def episode_stats(self) -> dict:
-        """Physics statistics of the episode so far: ``max_roll_deg`` and
-        ``max_pitch_deg`` (largest |roll| and |pitch| seen at a control step),
-        ``wheel_slip`` (mean over control steps and both wheels of |tyre rim speed -
-        ground speed at the wheel|, m/s) and ``energy_j`` (sum over physics steps of
-        |torque x wheel speed| dt for both motors, J)."""
-        return {"max_roll_deg": math.degrees(self._max_roll), "max_pitch_deg": math.degrees(self._max_pitch),
-                "wheel_slip": self._slip_sum / max(self._steps, 1), "energy_j": self._energy}
+        """Physics statistics of the episode so far: ``max_roll_deg``, ``max_pitch_deg``,
+        ``wheel_slip`` (m/s) and ``energy_j`` (see ``mjnav.tasks.episode_stats``)."""
+        return self._stats.as_dict()
 
     def action_spec(self, physics):
         return specs.DiscreteArray(num_values=N_ACTIONS, dtype=np.int64, name="action")
@@ -184,19 +175,7 @@ class Navigate(composer.Task):
             raise RuntimeError("mover mocap ids are not contiguous from 0")
         self._n_movers = len(mocap)
         self._lidar_site_id = int(physics.bind(self._robot.rangefinders[0].site).element_id)
-        # Ray culling candidates: world geoms a beam can hit (MuJoCo's rays skip
-        # alpha-0 geoms; a geom with a material takes its alpha from the material),
-        # except planes and heightfields, which have no bounding sphere to cull by.
-        # The robot's own geoms are always within reach. The candidates are handled
-        # as one contiguous slice of geom ids (slice views, no gathers per scan);
-        # other geoms inside the slice are never culled.
-        alpha = np.where(model.geom_matid >= 0, model.mat_rgba[model.geom_matid, 3], model.geom_rgba[:, 3])
-        unbounded = np.isin(model.geom_type, [mujoco.mjtGeom.mjGEOM_PLANE, mujoco.mjtGeom.mjGEOM_HFIELD])
-        candidate = (alpha > 0) & ~unbounded
-        candidate[self._robot_geom_ids] = False
-        ids = np.flatnonzero(candidate)
-        self._cull = slice(int(ids[0]), int(ids[-1]) + 1) if ids.size else slice(0, 0)
-        self._cull_candidate = candidate[self._cull]
+        self._cull, self._cull_candidate = ray_cull_candidates(model, self._robot_geom_ids)
         # Buffers for the looks of the slice, saved before each culled scan.
         self._cull_matid = model.geom_matid[self._cull].copy()
         self._cull_alpha = model.geom_rgba[self._cull, 3].copy()
@@ -243,13 +222,7 @@ class Navigate(composer.Task):
         w0, a0 = int(self._wheel_dofs[0]), int(self._actuator_ids[0])
         self._wheel_qvel = data.qvel[w0:w0 + 2]
         self._motor_force = data.actuator_force[a0:a0 + 2]
-        self._max_roll = self._max_pitch = 0.0
-        self._slip_sum = 0.0
-        self._energy = 0.0
-        self._energy_dt = spec.physics_dt
-        # Stuck check: where the robot last left a disc of stuck_distance, and when.
-        self._stuck_anchor = (float(x), float(y))
-        self._stuck_since = 0
+        self._stats.reset(x, y)
         # Squared planar distance beyond which a candidate geom is out of every beam's
         # reach: the LiDAR range plus the geom's bounding radius (slots are resized
         # per episode, so this is computed after ``apply_world``).
@@ -282,21 +255,7 @@ class Navigate(composer.Task):
         self._action = 3
 
     def before_step(self, physics, action, random_state):
-        # A Python or numpy integer, or an integer array/tensor of shape (); booleans,
-        # floats (even 2.0), NaN and any other shape or type raise.
-        a = None
-        if isinstance(action, (int, np.integer)) and not isinstance(action, bool):
-            a = int(action)
-        elif getattr(action, "shape", None) == () and not isinstance(action, np.bool_):
-            try:
-                array = np.asarray(action)
-            except (TypeError, ValueError, RuntimeError):  # e.g. a tensor on a GPU
-                array = None
-            if array is not None and array.dtype.kind in "iu":
-                a = int(array)
-        if a is None or not 0 <= a < N_ACTIONS:
-            raise MjnavError(f"action must be an integer in 0..{N_ACTIONS - 1} "
-                             f"({', '.join(ACTION_NAMES)}), got {action!r} ({type(action).__name__})")
+        a = parse_action(action)
         self._action = a
         self._prev_goal_distance = self._goal_distance
         self._data.ctrl[self._actuator_ids] = self._wheel_targets[a]
@@ -317,9 +276,7 @@ class Navigate(composer.Task):
             self._mover_pos_view[...] = self._mover_traj[self._substep]
 
     def after_substep(self, physics, random_state):
-        f0, f1 = self._motor_force.tolist()
-        w0, w1 = self._wheel_qvel.tolist()
-        self._energy += (abs(f0 * w0) + abs(f1 * w1)) * self._energy_dt
+        self._stats.substep(self._motor_force, self._wheel_qvel)
         # Checked every substep, so that a brief brush with a mover is not missed,
         # whenever the last scan put an obstacle within reach of this control step.
         if self._contact_check_needed and not self._collided and self._data.ncon:
@@ -333,23 +290,8 @@ class Navigate(composer.Task):
         xy = self._obs["pose"][:2]
         self._path_length += float(math.hypot(xy[0] - self._prev_xy[0], xy[1] - self._prev_xy[1]))
         self._prev_xy = xy.copy()
-        self._max_roll = max(self._max_roll, abs(self._roll))
-        self._max_pitch = max(self._max_pitch, abs(self._pitch))
-        # Slip: each tyre's rim speed against the ground speed of its wheel centre
-        # along the heading (v -/+ w b / 2 from the chassis twist).
-        wl, wr = self._wheel_qvel.tolist()
-        radius, half = spec.robot.wheel_radius, spec.robot.wheelbase / 2
-        v, w = self._forward_speed, self._yaw_rate
-        self._slip_sum += 0.5 * (abs(wl * radius - (v - w * half)) + abs(wr * radius - (v + w * half)))
-        stuck = False
-        if self._stuck_steps:
-            # Stuck: the robot has stayed within stuck_distance of one point for the
-            # whole window (wedged, spinning its wheels, or dithering on the spot).
-            x0, y0 = self._stuck_anchor
-            if math.hypot(xy[0] - x0, xy[1] - y0) >= spec.stuck_distance:
-                self._stuck_anchor = (float(xy[0]), float(xy[1]))
-                self._stuck_since = self._steps
-            stuck = self._steps - self._stuck_since >= self._stuck_steps
+        stuck = self._stats.step(float(xy[0]), float(xy[1]), self._roll, self._pitch, self._forward_speed,
+                                 self._yaw_rate, self._wheel_qvel)
         tipped = max(abs(self._roll), abs(self._pitch)) > spec.tip_limit
         success = self._goal_distance < spec.goal_radius
         if self._collided:

@@ -8,6 +8,9 @@ takes these names from here.
 
 from __future__ import annotations
 
+import numpy as np
+
+from mjnav.errors import MjnavError
 from mjnav.sim.lidar import N_SECTORS
 
 FORWARD, LEFT, RIGHT, STOP = 0, 1, 2, 3
@@ -38,3 +41,22 @@ OUTCOMES = ("success", "collision", "tipped", "stuck", "timeout")
 ``stuck`` (no progress for the tier's ``stuck_time_s``) occurs on the v2 tiers only."""
 OUTCOME_FLAGS = ("success", "collision", "tipped", "stuck")
 """Outcomes that terminate an episode (discount 0); a timeout truncates it."""
+
+
+def parse_action(action) -> int:
+    """The action index of a Python or numpy integer, or an integer array/tensor of shape
+    (); booleans, floats (even 2.0), NaN, other shapes and types raise MjnavError."""
+    a = None
+    if isinstance(action, (int, np.integer)) and not isinstance(action, bool):
+        a = int(action)
+    elif getattr(action, "shape", None) == () and not isinstance(action, np.bool_):
+        try:
+            array = np.asarray(action)
+        except (TypeError, ValueError, RuntimeError):  # e.g. a tensor on a GPU
+            array = None
+        if array is not None and array.dtype.kind in "iu":
+            a = int(array)
+    if a is None or not 0 <= a < N_ACTIONS:
+        raise MjnavError(f"action must be an integer in 0..{N_ACTIONS - 1} "
+                         f"({', '.join(ACTION_NAMES)}), got {action!r} ({type(action).__name__})")
+    return a

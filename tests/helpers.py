@@ -8,9 +8,13 @@ import mujoco
 import numpy as np
 
 import mjnav
+from mjnav.sim.tiers import TIER_IDS
 
-TIER_NAMES = tuple(mjnav.TIERS)
+TIER_NAMES = tuple(TIER_IDS)
+"""Every published tier version: the battery runs on all of them."""
 EMPTY = dict(n_static=0, n_moving=0, n_debris_patches=0, n_passages=0, n_chicanes=0)
+FLAT = dict(terrain_amplitude=0.0, flat_terrain=True)
+"""Flat ground on any tier version (v2 features flattened as well)."""
 
 
 def place_robot(env, x: float, y: float, yaw: float, settle_steps: int = 5):

@@ -33,31 +33,31 @@ def test_each_baseline_completes_an_episode(tier):
 
 
 def test_astar_reaches_the_goal_in_an_empty_world():
-    env = mjnav.make_env("low", world_seeds=[5], **EMPTY)
-    record = run_episode(env, load_agent("astar", "low"), "astar")
+    env = mjnav.make_env("low-v1", world_seeds=[5], **EMPTY)
+    record = run_episode(env, load_agent("astar", "low-v1"), "astar")
     assert record.outcome == "success"
     assert record.path_length < 1.3 * record.shortest_path_length
 
 
 def test_agents_are_deterministic():
-    env = mjnav.make_env("medium", world_seeds=validation_seeds("medium", 1))
+    env = mjnav.make_env("medium-v1", world_seeds=validation_seeds("medium-v1", 1))
     for name in BASELINES:
-        a = run_episode(env, load_agent(name, "medium"), name)
-        b = run_episode(env, load_agent(name, "medium"), name)
+        a = run_episode(env, load_agent(name, "medium-v1"), name)
+        b = run_episode(env, load_agent(name, "medium-v1"), name)
         assert a == b
 
 
 def test_shipped_agents_and_unknown_names():
     assert set(SHIPPED_AGENTS) == {"astar", "reactive", "qlearning", "dqn", "astar-oracle"}
     with pytest.raises(MjnavError, match="unknown agent 'nope'"):
-        load_agent("nope", "low")
+        load_agent("nope", "low-v1")
     with pytest.raises(MjnavError):
-        load_agent("", "low")
+        load_agent("", "low-v1")
 
 
 def test_dqn_loads_or_says_weights_are_missing():
     try:
-        policy = load_agent("dqn", "low")
+        policy = load_agent("dqn", "low-v1")
     except MjnavError as e:
         assert "DQN weights are not available" in str(e)
     else:
@@ -66,22 +66,22 @@ def test_dqn_loads_or_says_weights_are_missing():
 
 def test_broken_plugins_give_clear_errors(tmp_path):
     with pytest.raises(MjnavError, match="does not import"):
-        load_agent("no_such_package.agent:make_policy", "low")
+        load_agent("no_such_package.agent:make_policy", "low-v1")
     with pytest.raises(MjnavError, match="has no callable 'missing'"):
-        load_agent("examples.my_agent:missing", "low")
+        load_agent("examples.my_agent:missing", "low-v1")
     with pytest.raises(MjnavError, match="package.module:factory"):
-        load_agent("examples.my_agent:", "low")
+        load_agent("examples.my_agent:", "low-v1")
     bad = tmp_path / "bad_agent.py"
     bad.write_text("def make_policy():\n    return lambda td: td\n")
-    policy = load_agent(f"{bad}:make_policy", "low")
-    env = mjnav.make_env("low", world_seeds=validation_seeds("low", 1))
+    policy = load_agent(f"{bad}:make_policy", "low-v1")
+    env = mjnav.make_env("low-v1", world_seeds=validation_seeds("low-v1", 1))
     with pytest.raises(MjnavError, match="wrote no 'action'"):
         run_episode(env, policy, "bad")
 
 
 def test_plugin_example_runs():
-    policy = load_agent("examples.my_agent:make_policy", "low")
-    env = mjnav.make_env("low", world_seeds=validation_seeds("low", 1))
+    policy = load_agent("examples.my_agent:make_policy", "low-v1")
+    env = mjnav.make_env("low-v1", world_seeds=validation_seeds("low-v1", 1))
     record = run_episode(env, policy, "examples.my_agent:make_policy")
     assert record.outcome in OUTCOMES
 
@@ -108,7 +108,7 @@ def test_qlearning_train_writes_a_loadable_table(tmp_path):
 
 
 def test_shipped_qlearning_table_and_note():
-    path = qlearning.table_path("high")
+    path = qlearning.table_path("high-v1")
     assert path.is_file()
     note = json.loads(path.with_suffix(".json").read_text())
     assert note["wall_time_s"] <= 8 * 60 and "command" in note
@@ -117,8 +117,8 @@ def test_shipped_qlearning_table_and_note():
 def test_dqn_at_a_weights_file_loads_that_policy(tmp_path):
     path = tmp_path / "best.pt"
     torch.save({"format": WEIGHTS_FORMAT, "hidden": [8], "q_network": make_q_network((8,)).state_dict()}, path)
-    policy = load_agent(f"dqn@{path}", "low")
-    env = mjnav.make_env("low", world_seeds=validation_seeds("low", 1))
+    policy = load_agent(f"dqn@{path}", "low-v1")
+    env = mjnav.make_env("low-v1", world_seeds=validation_seeds("low-v1", 1))
     assert run_episode(env, policy, "dqn@").steps > 0
     with pytest.raises(MjnavError, match="DQN weights not found"):
-        load_agent(f"dqn@{tmp_path / 'missing.pt'}", "low")
+        load_agent(f"dqn@{tmp_path / 'missing.pt'}", "low-v1")

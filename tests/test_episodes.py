@@ -15,12 +15,12 @@ TIERS = tuple(mjnav.TIERS)
 
 
 def test_validation_seeds():
-    seeds = episodes.validation_seeds("medium", 3)
-    assert seeds == episodes.validation_seeds("medium", 3)
+    seeds = episodes.validation_seeds("medium-v1", 3)
+    assert seeds == episodes.validation_seeds("medium-v1", 3)
     assert len(seeds) == 3 and all(type(s) is int for s in seeds)
     assert all(s >= VALIDATION_SEED_BASE for s in seeds)
     with pytest.raises(MjnavError):
-        episodes.validation_seeds("medium", 0)
+        episodes.validation_seeds("medium-v1", 0)
 
 
 @pytest.mark.parametrize("tier", TIERS)
@@ -46,10 +46,10 @@ def test_shipped_set_fully_regenerates(tier):
 
 
 def test_fingerprint_check_catches_a_changed_world(tmp_path):
-    path = episodes.write_episode_set("low", 2, directory=tmp_path)
-    assert len(episodes.load_episode_set("low", directory=tmp_path)) == 2
+    path = episodes.write_episode_set("low-v1", 2, directory=tmp_path)
+    assert len(episodes.load_episode_set("low-v1", directory=tmp_path)) == 2
     # Same tier name and version, different numbers: the generator now builds other worlds.
-    changed = get_tier("low", n_static=4)
+    changed = get_tier("low-v1", n_static=4)
     with pytest.raises(MjnavError, match="benchmark changed.*bump the version"):
         episodes.load_episode_set(changed, directory=tmp_path)
     # A tampered file is caught the same way.
@@ -57,39 +57,39 @@ def test_fingerprint_check_catches_a_changed_world(tmp_path):
     doc["episodes"][1]["fingerprint"] = "0" * 64
     path.write_text(json.dumps(doc))
     with pytest.raises(MjnavError, match="world seed .* regenerates a different world"):
-        episodes.load_episode_set("low", directory=tmp_path)
+        episodes.load_episode_set("low-v1", directory=tmp_path)
     # Only the first episode is asked for: it still matches.
-    assert len(episodes.load_episode_set("low", 1, directory=tmp_path)) == 1
+    assert len(episodes.load_episode_set("low-v1", 1, directory=tmp_path)) == 1
 
 
 def test_published_set_is_not_rewritten(tmp_path):
-    episodes.write_episode_set("low", 1, directory=tmp_path)
+    episodes.write_episode_set("low-v1", 1, directory=tmp_path)
     with pytest.raises(MjnavError, match="bump the tier version"):
-        episodes.write_episode_set("low", 1, directory=tmp_path)
+        episodes.write_episode_set("low-v1", 1, directory=tmp_path)
 
 
 def test_bad_requests(tmp_path):
     with pytest.raises(MjnavError, match="no held-out episode set"):
-        episodes.load_episode_set("low", directory=tmp_path)
+        episodes.load_episode_set("low-v1", directory=tmp_path)
     with pytest.raises(MjnavError, match="episode count"):
-        episodes.load_episode_set("low", 0, verify=False)
+        episodes.load_episode_set("low-v1", 0, verify=False)
     with pytest.raises(MjnavError, match="episode count"):
-        episodes.load_episode_set("low", 10_000, verify=False)
+        episodes.load_episode_set("low-v1", 10_000, verify=False)
     with pytest.raises(MjnavError, match="unknown tier"):
         episodes.load_episode_set("extreme")
 
 
 def test_episodes_command_writes_a_set_atomically_and_refuses_to_rewrite(tmp_path, capsys):
-    assert main(["episodes", "--tier", "low", "--episodes", "2", "--dir", str(tmp_path)]) == 0
+    assert main(["episodes", "--tier", "low-v1", "--episodes", "2", "--dir", str(tmp_path)]) == 0
     doc = json.loads((tmp_path / "low-v1.json").read_text())
-    published = json.loads(episodes.set_path("low").read_text())
+    published = json.loads(episodes.set_path("low-v1").read_text())
     assert doc["episodes"] == published["episodes"][:2]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["low-v1.json"]  # no temp file left
-    assert main(["episodes", "--tier", "low", "--episodes", "2", "--dir", str(tmp_path)]) == 2
+    assert main(["episodes", "--tier", "low-v1", "--episodes", "2", "--dir", str(tmp_path)]) == 2
     assert "not rewritten" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("argv", [["--tier", "moon"], ["--tier", "low", "--episodes", "0"]])
+@pytest.mark.parametrize("argv", [["--tier", "moon"], ["--tier", "low-v1", "--episodes", "0"]])
 def test_episodes_command_bad_input_is_one_line(argv, capsys, tmp_path):
     assert main(["episodes", *argv, "--dir", str(tmp_path)]) == 2
     err = capsys.readouterr().err.strip()
@@ -97,5 +97,5 @@ def test_episodes_command_bad_input_is_one_line(argv, capsys, tmp_path):
 
 
 def test_episodes_command_check(capsys):
-    assert main(["episodes", "--tier", "low", "--check"]) == 0
+    assert main(["episodes", "--tier", "low-v1", "--check"]) == 0
     assert "low-v1: 100 episodes regenerate" in capsys.readouterr().out

@@ -82,42 +82,42 @@ def test_oracle_is_shipped_last_and_labelled_privileged():
     assert SHIPPED_AGENTS[-1] == ORACLE and PRIVILEGED_AGENTS == {ORACLE}
     assert display_name(ORACLE) == "A* + mover oracle (privileged)"
     assert is_privileged(ORACLE) and not any(is_privileged(a) for a in SHIPPED_AGENTS[:-1])
-    assert isinstance(load_agent(ORACLE, "high"), AStarOracleAgent)
+    assert isinstance(load_agent(ORACLE, "high-v1"), AStarOracleAgent)
     for name in SHIPPED_AGENTS:
         try:
-            policy = load_agent(name, "low")
+            policy = load_agent(name, "low-v1")
         except MjnavError:  # the DQN without its weights
             continue
         assert getattr(policy, "privileged", False) == is_privileged(name)
 
 
 def test_oracle_reads_the_world_only_in_reset_episode():
-    seeds = validation_seeds("high", 2)
-    env = mjnav.make_env("high", world_seeds=seeds)
-    watched = _Watch(load_agent(ORACLE, "high"), seal_world=True)
+    seeds = validation_seeds("high-v1", 2)
+    env = mjnav.make_env("high-v1", world_seeds=seeds)
+    watched = _Watch(load_agent(ORACLE, "high-v1"), seal_world=True)
     sealed = [run_episode(env, watched, ORACLE) for _ in seeds]
     assert all("world" in info.read for info in watched.infos)
     assert all(world.reads > 0 for world in watched.worlds)
-    env = mjnav.make_env("high", world_seeds=seeds)
-    plain = [run_episode(env, load_agent(ORACLE, "high"), ORACLE) for _ in seeds]
+    env = mjnav.make_env("high-v1", world_seeds=seeds)
+    plain = [run_episode(env, load_agent(ORACLE, "high-v1"), ORACLE) for _ in seeds]
     assert sealed == plain
 
 
 def test_oracle_needs_the_world():
-    spec = mjnav.get_tier("low")
-    env = mjnav.make_env("low", world_seeds=[5])
+    spec = mjnav.get_tier("low-v1")
+    env = mjnav.make_env("low-v1", world_seeds=[5])
     env.reset()
     with pytest.raises(RuntimeError, match="privileged"):
         AStarOracleAgent().reset_episode({"static_map": env.task.world.static_map, "spec": spec})
 
 
 def test_other_shipped_agents_do_not_read_the_world():
-    env = mjnav.make_env("medium", world_seeds=validation_seeds("medium", 1), max_steps=30)
+    env = mjnav.make_env("medium-v1", world_seeds=validation_seeds("medium-v1", 1), max_steps=30)
     for name in SHIPPED_AGENTS:
         if is_privileged(name):
             continue
         try:
-            policy = load_agent(name, "medium")
+            policy = load_agent(name, "medium-v1")
         except MjnavError:  # the DQN without its weights
             continue
         watched = _Watch(policy)
@@ -126,28 +126,28 @@ def test_other_shipped_agents_do_not_read_the_world():
 
 
 def test_oracle_is_deterministic_and_resets_between_episodes():
-    seed = validation_seeds("high", 1)
-    env = mjnav.make_env("high", world_seeds=seed)
-    policy = load_agent(ORACLE, "high")
+    seed = validation_seeds("high-v1", 1)
+    env = mjnav.make_env("high-v1", world_seeds=seed)
+    policy = load_agent(ORACLE, "high-v1")
     first, again = run_episode(env, policy, ORACLE), run_episode(env, policy, ORACLE)
-    fresh = run_episode(env, load_agent(ORACLE, "high"), ORACLE)
+    fresh = run_episode(env, load_agent(ORACLE, "high-v1"), ORACLE)
     assert first == again == fresh
     assert first.outcome in OUTCOMES and first.world_seed == seed[0]
 
 
 def test_oracle_reaches_the_goal_without_movers():
-    env = mjnav.make_env("low", world_seeds=[5], **EMPTY)
-    record = run_episode(env, load_agent(ORACLE, "low"), ORACLE)
+    env = mjnav.make_env("low-v1", world_seeds=[5], **EMPTY)
+    record = run_episode(env, load_agent(ORACLE, "low-v1"), ORACLE)
     assert record.outcome == "success"
     assert record.path_length < 1.3 * record.shortest_path_length
 
 
 def test_oracle_succeeds_at_least_as_often_as_astar_on_high_validation_episodes():
-    seeds = validation_seeds("high", 10)  # never the held-out set
-    env = mjnav.make_env("high", world_seeds=seeds)
+    seeds = validation_seeds("high-v1", 10)  # never the held-out set
+    env = mjnav.make_env("high-v1", world_seeds=seeds)
     successes = {}
     for name in ("astar", ORACLE):
-        policy = load_agent(name, "high")
+        policy = load_agent(name, "high-v1")
         successes[name] = sum(run_episode(env, policy, name).outcome == "success" for _ in seeds)
     assert successes[ORACLE] >= successes["astar"], successes
     assert successes[ORACLE] >= 9, successes

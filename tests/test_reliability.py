@@ -86,7 +86,7 @@ def no_bench(monkeypatch):
     monkeypatch.setattr(mjnav.commands.bench.bench, "load_agent_guarded", refuse)
 
 
-BENCH = ("bench", "--tier", "low", "--agents", "reactive", "--episodes", "1", "--no-progress")
+BENCH = ("bench", "--tier", "low-v1", "--agents", "reactive", "--episodes", "1", "--no-progress")
 
 
 # ---- 1. one error path for output files ------------------------------------------------
@@ -131,7 +131,7 @@ def test_video_dir_that_is_a_file_fails_before_any_episode(tmp_path, capsys, mon
 def test_perf_json_is_checked_before_measuring(tmp_path, capsys, monkeypatch):
     monkeypatch.setattr(mjnav.commands.perf, "measure_env_speed",
                         lambda *a, **k: pytest.fail("perf measured before --json was checked"))
-    one_line_error(*run_cli(capsys, "perf", "--tier", "low", "--json", str(tmp_path))[::2], "--json")
+    one_line_error(*run_cli(capsys, "perf", "--tier", "low-v1", "--json", str(tmp_path))[::2], "--json")
 
 
 def test_render_out_is_checked_before_the_agent_loads(tmp_path, capsys, monkeypatch):
@@ -192,7 +192,7 @@ def _forward(td):
 
 
 def test_videos_get_the_umask_permissions(tmp_path):
-    env = mjnav.make_env("low", world_seeds=[1], max_steps=2)
+    env = mjnav.make_env("low-v1", world_seeds=[1], max_steps=2)
     old = os.umask(0o022)
     try:
         summary = record_episode_video(env, _forward, tmp_path / "v.mp4", view="top", width=W, height=H,
@@ -207,7 +207,7 @@ def test_video_write_failure_is_one_line_and_leaves_no_partial_file(tmp_path, mo
     def full(src, dst):
         raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
     monkeypatch.setattr(os, "replace", full)
-    env = mjnav.make_env("low", world_seeds=[1], max_steps=2)
+    env = mjnav.make_env("low-v1", world_seeds=[1], max_steps=2)
     with pytest.raises(MjnavError, match="cannot write video .*No space left on device"):
         record_episode_video(env, _forward, tmp_path / "v.mp4", view="top", width=W, height=H, progress=False)
     assert list(tmp_path.iterdir()) == []
@@ -223,7 +223,7 @@ def _cli_subprocess(mujoco_gl, *args, timeout=120):
 
 @pytest.mark.parametrize("value", ["bogus", "EGL", "glx"])
 def test_invalid_mujoco_gl_is_one_line(value):
-    done = _cli_subprocess(value, "bench", "--tier", "low", "--agents", "reactive", "--episodes", "1")
+    done = _cli_subprocess(value, "bench", "--tier", "low-v1", "--agents", "reactive", "--episodes", "1")
     assert done.returncode == 2, done.stderr
     assert done.stderr.count("\n") == 1 and "Traceback" not in done.stderr, done.stderr
     assert f"MUJOCO_GL={value!r} is not a rendering backend" in done.stderr
@@ -231,7 +231,7 @@ def test_invalid_mujoco_gl_is_one_line(value):
 
 
 def test_backend_that_fails_to_load_is_one_line():
-    done = _cli_subprocess("osmesa", "perf", "--tier", "low", "--steps", "1")
+    done = _cli_subprocess("osmesa", "perf", "--tier", "low-v1", "--steps", "1")
     if done.returncode == 0:
         pytest.skip("OSMesa is installed here")
     assert done.returncode == 2, done.stderr
@@ -251,7 +251,7 @@ def test_render_with_rendering_off_fails_before_the_agent_loads(tmp_path, capsys
 
 @pytest.fixture(scope="module")
 def low_env():
-    env = mjnav.make_env("low", seed=0)
+    env = mjnav.make_env("low-v1", seed=0)
     env.reset()
     return env
 
@@ -291,7 +291,7 @@ def test_policy_actions_that_are_valid(action, index):
 
 def test_bad_action_in_the_bench_names_agent_tier_and_seed(tmp_path, capsys):
     agent = plugin(tmp_path, "floaty", 'td.set("action", torch.tensor(2.0))')
-    rc, _, err = run_cli(capsys, "bench", "--tier", "low", "--agents", agent, "--episodes", "1", "--no-progress")
+    rc, _, err = run_cli(capsys, "bench", "--tier", "low-v1", "--agents", agent, "--episodes", "1", "--no-progress")
     one_line_error(rc, err, f"agent {agent!r}", "2.0", "low-v1 world seed", "at step 0")
 
 
@@ -303,7 +303,7 @@ def test_agent_exception_in_render_is_one_line(tmp_path, capsys):
             raise ValueError("boom")
         td.set("action", torch.tensor(3))""")
     out = tmp_path / "x.mp4"
-    rc, _, err = run_cli(capsys, "render", "--tier", "low", "--agent", agent, "--out", str(out), "--view", "top",
+    rc, _, err = run_cli(capsys, "render", "--tier", "low-v1", "--agent", agent, "--out", str(out), "--view", "top",
                          "--width", str(W), "--height", str(H), "--no-progress")
     one_line_error(rc, err, f"agent {agent!r} failed on low-v1 world seed", "at step 2", "ValueError: boom")
     assert list(tmp_path.glob("*.mp4")) == []  # no partial video left either
@@ -311,7 +311,7 @@ def test_agent_exception_in_render_is_one_line(tmp_path, capsys):
 
 def test_agent_sys_exit_0_in_bench_is_an_error(tmp_path, capsys):
     agent = plugin(tmp_path, "quitter", "sys.exit(0)")
-    rc, out, err = run_cli(capsys, "bench", "--tier", "low", "--agents", agent, "--episodes", "1", "--no-progress")
+    rc, out, err = run_cli(capsys, "bench", "--tier", "low-v1", "--agents", agent, "--episodes", "1", "--no-progress")
     one_line_error(rc, err, f"agent {agent!r} exited (sys.exit(0)) on low-v1 world seed")
     assert "Tier low-v1" not in out
 
@@ -321,13 +321,13 @@ def test_agent_base_exception_in_bench_is_an_error(tmp_path, capsys):
         class Odd(BaseException):
             pass
         raise Odd("not an Exception")""")
-    rc, _, err = run_cli(capsys, "bench", "--tier", "low", "--agents", agent, "--episodes", "1", "--no-progress")
+    rc, _, err = run_cli(capsys, "bench", "--tier", "low-v1", "--agents", agent, "--episodes", "1", "--no-progress")
     one_line_error(rc, err, "Odd: not an Exception")
 
 
 def test_agent_raising_keyboard_interrupt_itself_is_an_error(tmp_path, capsys):
     agent = plugin(tmp_path, "fake_ctrl_c", "raise KeyboardInterrupt")
-    rc, _, err = run_cli(capsys, "bench", "--tier", "low", "--agents", agent, "--episodes", "1", "--no-progress")
+    rc, _, err = run_cli(capsys, "bench", "--tier", "low-v1", "--agents", agent, "--episodes", "1", "--no-progress")
     one_line_error(rc, err, "KeyboardInterrupt")
 
 
@@ -335,21 +335,21 @@ def test_real_ctrl_c_during_an_agent_call_still_interrupts(tmp_path, capsys):
     agent = plugin(tmp_path, "ctrl_c", """\
         os.kill(os.getpid(), signal.SIGINT)
         time.sleep(5)""")
-    rc, _, err = run_cli(capsys, "bench", "--tier", "low", "--agents", agent, "--episodes", "1", "--no-progress")
+    rc, _, err = run_cli(capsys, "bench", "--tier", "low-v1", "--agents", agent, "--episodes", "1", "--no-progress")
     assert rc == 130 and err.strip() == "mjnav bench: interrupted"
 
 
 def test_plugin_that_exits_while_loading(tmp_path, capsys):
     path = tmp_path / "exit_on_load.py"
     path.write_text("import sys\n\ndef make_policy():\n    sys.exit(3)\n")
-    rc, _, err = run_cli(capsys, "bench", "--tier", "low", "--agents", f"{path}:make_policy", "--episodes", "1")
+    rc, _, err = run_cli(capsys, "bench", "--tier", "low-v1", "--agents", f"{path}:make_policy", "--episodes", "1")
     one_line_error(rc, err, "exited (sys.exit(3)) while loading")
 
 
 @pytest.mark.slow
 def test_worker_processes_report_an_agent_exception(tmp_path, capsys):
     agent = plugin(tmp_path, "raiser", 'raise ValueError("boom")')
-    rc, _, err = run_cli(capsys, "bench", "--tier", "low", "--agents", agent, "--episodes", "2", "--workers", "2",
+    rc, _, err = run_cli(capsys, "bench", "--tier", "low-v1", "--agents", agent, "--episodes", "2", "--workers", "2",
                          "--no-progress")
     one_line_error(rc, err, f"agent {agent!r} failed on low-v1 world seed", "ValueError: boom")
 
@@ -357,7 +357,7 @@ def test_worker_processes_report_an_agent_exception(tmp_path, capsys):
 @pytest.mark.slow
 def test_worker_processes_report_an_agent_exit(tmp_path, capsys):
     agent = plugin(tmp_path, "quitter", "sys.exit(0)")
-    rc, _, err = run_cli(capsys, "bench", "--tier", "low", "--agents", agent, "--episodes", "2", "--workers", "2",
+    rc, _, err = run_cli(capsys, "bench", "--tier", "low-v1", "--agents", agent, "--episodes", "2", "--workers", "2",
                          "--no-progress")
     one_line_error(rc, err, "exited (sys.exit(0))")
 
@@ -375,7 +375,7 @@ def _sleeper(tmp_path):
 def test_hung_agent_in_bench_times_out(tmp_path, capsys):
     agent, marker = _sleeper(tmp_path)
     before, timer = signal.getsignal(signal.SIGALRM), signal.getitimer(signal.ITIMER_REAL)
-    rc, _, err = run_cli(capsys, "bench", "--tier", "low", "--agents", agent, "--episodes", "1", "--no-progress",
+    rc, _, err = run_cli(capsys, "bench", "--tier", "low-v1", "--agents", agent, "--episodes", "1", "--no-progress",
                          "--agent-step-timeout", "0.5")
     one_line_error(rc, err, f"agent {agent!r} took longer than 0.5 s on one call", "low-v1 world seed",
                    "--agent-step-timeout")
@@ -387,7 +387,7 @@ def test_hung_agent_in_bench_times_out(tmp_path, capsys):
 
 def test_hung_agent_in_render_times_out(tmp_path, capsys):
     agent, marker = _sleeper(tmp_path)
-    rc, _, err = run_cli(capsys, "render", "--tier", "low", "--agent", agent, "--out", str(tmp_path / "x.mp4"),
+    rc, _, err = run_cli(capsys, "render", "--tier", "low-v1", "--agent", agent, "--out", str(tmp_path / "x.mp4"),
                          "--view", "top", "--width", str(W), "--height", str(H), "--no-progress",
                          "--agent-step-timeout", "0.5")
     one_line_error(rc, err, "took longer than 0.5 s on one call")
@@ -413,7 +413,7 @@ def _slow_policy(seconds, inside=None):
 
 def test_a_timer_armed_before_the_episode_still_fires():
     """Someone else's ITIMER_REAL (pytest-timeout's, say) fires on time, into its own handler."""
-    env = mjnav.make_env("low", world_seeds=[1], max_steps=8)
+    env = mjnav.make_env("low-v1", world_seeds=[1], max_steps=8)
     env.reset()  # built once, so the next reset is quick
     inside, fired = [], []
     previous = signal.signal(signal.SIGALRM, lambda signum, frame: fired.append(bool(inside)))
@@ -428,7 +428,7 @@ def test_a_timer_armed_before_the_episode_still_fires():
 
 
 def test_time_limit_off_the_main_thread_fails_after_the_call():
-    env = mjnav.make_env("low", world_seeds=[1], max_steps=3)
+    env = mjnav.make_env("low-v1", world_seeds=[1], max_steps=3)
     errors = []
 
     def episode():
@@ -446,7 +446,7 @@ def test_time_limit_off_the_main_thread_fails_after_the_call():
 # ---- 6. duplicate agent names --------------------------------------------------------------
 
 def test_duplicate_agents_are_rejected(capsys, no_bench):
-    rc, _, err = run_cli(capsys, "bench", "--tier", "low", "--agents", "astar, reactive,astar", "--no-progress")
+    rc, _, err = run_cli(capsys, "bench", "--tier", "low-v1", "--agents", "astar, reactive,astar", "--no-progress")
     one_line_error(rc, err, "'astar' is listed more than once", "rejected")
     with pytest.raises(MjnavError, match="more than once"):
         bench_module.check_agent_names(["reactive", "reactive"])
@@ -471,14 +471,14 @@ def test_duplicate_agents_are_rejected(capsys, no_bench):
 ])
 def test_bad_spec_override_names_the_field(overrides, field):
     with pytest.raises(MjnavError, match=field.replace(".", r"\.")) as error:
-        mjnav.get_tier("low", **overrides)
+        mjnav.get_tier("low-v1", **overrides)
     assert "\n" not in str(error.value)
 
 
 def test_bad_spec_fails_before_mujoco_builds_anything(monkeypatch):
     monkeypatch.setattr(mjnav.envs.dm, "Navigate", lambda *a, **k: pytest.fail("the task was built"))
     with pytest.raises(MjnavError, match="n_static"):
-        mjnav.make_env("low", n_static=5000)
+        mjnav.make_env("low-v1", n_static=5000)
 
 
 def test_published_tiers_are_valid_and_obstacle_height_matches_the_world():
@@ -489,7 +489,7 @@ def test_published_tiers_are_valid_and_obstacle_height_matches_the_world():
 
 def test_perf_with_too_many_beams_fails_fast(capsys, monkeypatch):
     monkeypatch.setattr(mjnav.envs.dm, "Navigate", lambda *a, **k: pytest.fail("the task was built"))
-    rc, _, err = run_cli(capsys, "perf", "--tier", "low", "--beams", "100000")
+    rc, _, err = run_cli(capsys, "perf", "--tier", "low-v1", "--beams", "100000")
     one_line_error(rc, err, "lidar.beams must be in [8, 3600], got 100000")
 
 
@@ -505,7 +505,7 @@ def test_a_json_write_that_fails_after_the_bench_saves_the_results_elsewhere(tmp
     monkeypatch.setattr(mjnav.commands.bench.bench, "write_json_atomic", disk_full)
     monkeypatch.setattr(tempfile, "tempdir", str(tmp_path / "rescue"))
     (tmp_path / "rescue").mkdir()
-    rc, out, err = run_cli(capsys, "bench", "--tier", "low", "--agents", "astar", "--episodes", "1",
+    rc, out, err = run_cli(capsys, "bench", "--tier", "low-v1", "--agents", "astar", "--episodes", "1",
                            "--json", str(target), "--no-progress")
     one_line_error(rc, err, "No space left on device", "the results were saved to")
     (rescued,) = (tmp_path / "rescue").glob("mjnav-bench-*.json")

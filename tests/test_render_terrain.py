@@ -14,8 +14,9 @@ import pytest
 
 import mjnav
 from mjnav.seeds import BENCHMARK_SEED_BASE
-from mjnav.tools import scene
-from mjnav.tools.scene import TERRAIN_GEOM_BUDGET, EpisodeRenderer
+from mjnav.tools import scene, terrain_map
+from mjnav.tools.scene import EpisodeRenderer
+from mjnav.tools.terrain_map import TERRAIN_GEOM_BUDGET
 
 EMPTY = {"n_static": 0, "n_moving": 0, "n_debris_patches": 0, "n_passages": 0, "n_chicanes": 0}
 SEED = BENCHMARK_SEED_BASE
@@ -149,7 +150,7 @@ def test_v1_top_view_keeps_its_height_tiles():
 
 
 def test_map_falls_back_to_coarser_cells_within_the_budget(monkeypatch):
-    monkeypatch.setattr(scene, "TERRAIN_GEOM_BUDGET", 1200)
+    monkeypatch.setattr(terrain_map, "TERRAIN_GEOM_BUDGET", 1200)
     env = mjnav.make_env("high-v2", world_seeds=[SEED], max_steps=4)
     timestep = env.reset()
     with EpisodeRenderer(env, "top", 160, 120) as renderer:
@@ -163,7 +164,7 @@ def test_merged_rectangles_cover_the_grid_once_in_one_colour():
     rng = np.random.default_rng(3)
     codes = np.kron(rng.integers(0, 3, (12, 9)), np.ones((3, 4), int))[:31, :35]
     codes[rng.random(codes.shape) < 0.05] = 7
-    rects = scene._merge_rectangles(codes)
+    rects = terrain_map._merge_rectangles(codes)
     cover = np.zeros(codes.shape, int)
     for r0, r1, c0, c1, code in rects:
         assert (codes[r0:r1, c0:c1] == code).all()

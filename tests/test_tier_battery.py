@@ -10,7 +10,7 @@ from dm_env import test_utils
 
 import mjnav
 from mjnav.sim.world import generate_world
-from tests.helpers import EMPTY, TIER_NAMES, place_box, place_robot
+from tests.helpers import EMPTY, FLAT, TIER_NAMES, place_box, place_robot
 
 
 @pytest.fixture(scope="module", params=TIER_NAMES)
@@ -113,7 +113,7 @@ def test_obstacle_counts_match_spec(tier):
 
 @pytest.mark.parametrize("action,expect_distance,expect_turn", [(0, 1.0, 0.0), (1, 0.0, 1.2), (2, 0.0, -1.2)])
 def test_kinematics_on_flat_ground(tier, action, expect_distance, expect_turn):
-    env = mjnav.make_env(tier, seed=0, terrain_amplitude=0.0, **EMPTY)
+    env = mjnav.make_env(tier, seed=0, **FLAT, **EMPTY)
     env.reset()
     ts = place_robot(env, 0.0, 0.0, 0.3)
     p0 = ts.observation["pose"].copy()
@@ -131,7 +131,7 @@ def test_kinematics_on_flat_ground(tier, action, expect_distance, expect_turn):
 
 
 def test_lidar_reads_obstacle_at_known_distance(tier):
-    env = mjnav.make_env(tier, seed=0, **{**EMPTY, "n_static": 1})
+    env = mjnav.make_env(tier, seed=0, **{**EMPTY, **FLAT, "n_static": 1})
     env.reset()
     place_box(env, 0, 2.0, 0.0, 0.25)  # near face 1.75 m ahead of a robot at the origin
     ts = place_robot(env, 0.0, 0.0, 0.0)
@@ -146,7 +146,7 @@ def test_lidar_reads_obstacle_at_known_distance(tier):
 
 
 def test_collision_ends_episode_with_collision_term(tier):
-    env = mjnav.make_env(tier, seed=0, **{**EMPTY, "n_static": 1})
+    env = mjnav.make_env(tier, seed=0, **{**EMPTY, **FLAT, "n_static": 1})
     env.reset()
     place_box(env, 0, 1.0, 0.0, 0.25)
     place_robot(env, 0.0, 0.0, 0.0)
@@ -162,7 +162,7 @@ def test_collision_ends_episode_with_collision_term(tier):
 def test_driving_over_debris_is_not_a_collision(tier):
     spec = mjnav.get_tier(tier)
     env = mjnav.make_env(tier, seed=0, n_static=0, n_moving=0, n_passages=0, n_chicanes=0,
-                         n_debris_patches=1, rocks_per_patch=8)
+                         n_debris_patches=1, rocks_per_patch=8, **FLAT)
     env.reset()
     model, data = env.physics.model.ptr, env.physics.data.ptr
     rock_ids = env.physics.bind(env.task.arena._rocks).element_id
@@ -196,7 +196,7 @@ def test_reward_terms_sum_to_reward(tier):
 
 
 def test_turn_reversal_penalty(tier):
-    env = mjnav.make_env(tier, seed=0, terrain_amplitude=0.0, **EMPTY)
+    env = mjnav.make_env(tier, seed=0, **FLAT, **EMPTY)
     env.reset()
     env.step(1)
     assert env.task.reward_terms["turn_reversal"] == 0.0
@@ -207,7 +207,7 @@ def test_turn_reversal_penalty(tier):
 
 
 def test_timeout_is_truncation(tier):
-    env = mjnav.make_env(tier, seed=0, max_steps=5, terrain_amplitude=0.0, **EMPTY)
+    env = mjnav.make_env(tier, seed=0, max_steps=5, **FLAT, **EMPTY)
     env.reset()
     for _ in range(5):
         ts = env.step(3)
@@ -216,7 +216,7 @@ def test_timeout_is_truncation(tier):
 
 def test_moving_obstacle_hitting_a_standing_robot_is_a_collision(tier):
     spec = mjnav.get_tier(tier)
-    env = mjnav.make_env(tier, seed=0, **{**EMPTY, "n_moving": 1})
+    env = mjnav.make_env(tier, seed=0, **{**EMPTY, **FLAT, "n_moving": 1})
     env.reset()
     place_robot(env, 0.0, 0.0, 0.0)
     task = env.task

@@ -15,21 +15,24 @@ from mjnav.errors import MjnavError
 from mjnav.seeds import VALIDATION_SEED_BASE
 from mjnav.sim import planning, terrain, world
 from mjnav.sim.planning import StaticMap, build_static_map
-from mjnav.sim.tiers import TIERS
+from mjnav.sim.tiers import TIER_VERSIONS
+
+TIERS = {spec.id: spec for versions in TIER_VERSIONS.values() for spec in versions.values()}
+"""Every published tier version by id."""
 from mjnav.sim.world import generate_world
 
 # Fingerprints and shortest-path lengths (float.hex) of worlds generated before the
 # world generator was optimised; every published held-out set is checked the same
 # way by `mjnav episodes --check`.
 PINNED = [
-    ("low", 0, "766c5a08ddf7e616b448f4c021b1b280c98a94c092ef18a87bee0e75284f2259", "0x1.a79f5a6b4a12ep+3"),
-    ("low", VALIDATION_SEED_BASE, "66318d283d5d2ffca8513937e50a2676ccf6b800e5c47abe05777b9181bf97fb",
+    ("low-v1", 0, "766c5a08ddf7e616b448f4c021b1b280c98a94c092ef18a87bee0e75284f2259", "0x1.a79f5a6b4a12ep+3"),
+    ("low-v1", VALIDATION_SEED_BASE, "66318d283d5d2ffca8513937e50a2676ccf6b800e5c47abe05777b9181bf97fb",
      "0x1.152587d3aef11p+3"),
-    ("medium", 1, "05ebfe8358ce583da94a5a85ddfc738b3d732ee4793bdb5ad1d24c0657a5d049", "0x1.32228aa732206p+3"),
-    ("medium", VALIDATION_SEED_BASE, "2bcf68ef4f6f1e503498d55638d14cc1dd69805db94a743c3cb98690c93d5c25",
+    ("medium-v1", 1, "05ebfe8358ce583da94a5a85ddfc738b3d732ee4793bdb5ad1d24c0657a5d049", "0x1.32228aa732206p+3"),
+    ("medium-v1", VALIDATION_SEED_BASE, "2bcf68ef4f6f1e503498d55638d14cc1dd69805db94a743c3cb98690c93d5c25",
      "0x1.d6062f0bfc622p+3"),
-    ("high", 2, "161f92b5293e999d27eecbb214be8b320d0558f7763ccff7220a2e0c452ada44", "0x1.ef034ca0afe3ap+3"),
-    ("high", VALIDATION_SEED_BASE, "33c9be59a5446b711136f51b1c53f8ae235b398b6aa0e6930d4ed00545c08210",
+    ("high-v1", 2, "161f92b5293e999d27eecbb214be8b320d0558f7763ccff7220a2e0c452ada44", "0x1.ef034ca0afe3ap+3"),
+    ("high-v1", VALIDATION_SEED_BASE, "33c9be59a5446b711136f51b1c53f8ae235b398b6aa0e6930d4ed00545c08210",
      "0x1.b8d064a247c8ep+3"),
 ]
 
@@ -43,10 +46,10 @@ def test_pinned_worlds_regenerate_bit_for_bit(tier, seed, fingerprint, length):
 
 def test_unplaceable_worlds_still_raise():
     # Seeds 5 and 0 of these crowded specs failed to place obstacles before, too.
-    statics = dataclasses.replace(TIERS["high"], n_static=40)
+    statics = dataclasses.replace(TIERS["high-v1"], n_static=40)
     with pytest.raises(MjnavError, match="could not place 40 static obstacles"):
         generate_world(statics, 5)
-    movers = dataclasses.replace(TIERS["high"], n_moving=40, moving_radius=(1.2, 1.6))
+    movers = dataclasses.replace(TIERS["high-v1"], n_moving=40, moving_radius=(1.2, 1.6))
     with pytest.raises(MjnavError, match="could not place 40 moving obstacles"):
         generate_world(movers, 0)
 
@@ -239,7 +242,7 @@ def test_terrain_matches_reference(overrides):
 
 
 def test_terrain_height_and_mover_samples_match_reference():
-    w = generate_world(TIERS["medium"], 4)
+    w = generate_world(TIERS["medium-v1"], 4)
     rng = np.random.default_rng(4)
     xy = rng.uniform(-12, 12, (2000, 2))
     xy[:4] = [[-10, -10], [10, 10], [-0.0, 0.0], [9.999999999, -10.0000001]]

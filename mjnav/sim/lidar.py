@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+import mujoco
 import numpy as np
 
 from mjnav.sim.geometry import beam_angles
@@ -50,3 +51,22 @@ class ScanProcessor:
     def sector_minima(self, scan: np.ndarray) -> np.ndarray:
         """Minimum range per sector, in m."""
         return np.minimum.reduceat(scan[self._order], self._starts)
+
+
+def ray_cull_candidates(model, robot_geom_ids) -> tuple[slice, np.ndarray]:
+    """The geoms a scan may leave out when they are beyond every beam's reach.
+
+    Candidates are the world geoms a beam can hit (MuJoCo's rays skip alpha-0 geoms; a
+    geom with a material takes its alpha from the material), except planes and
+    heightfields, which have no bounding sphere to cull by, and the robot's own geoms,
+    which are always within reach. They are handled as one contiguous slice of geom
+    ids (slice views, no gathers per scan); returns the slice and which geoms inside
+    it are candidates (the others are never culled).
+    """
+    alpha = np.where(model.geom_matid >= 0, model.mat_rgba[model.geom_matid, 3], model.geom_rgba[:, 3])
+    unbounded = np.isin(model.geom_type, [mujoco.mjtGeom.mjGEOM_PLANE, mujoco.mjtGeom.mjGEOM_HFIELD])
+    candidate = (alpha > 0) & ~unbounded
+    candidate[robot_geom_ids] = False
+    ids = np.flatnonzero(candidate)
+    cull = slice(int(ids[0]), int(ids[-1]) + 1) if ids.size else slice(0, 0)
+    return cull, candidate[cull]
