@@ -196,7 +196,8 @@ def load_episode_set(tier: "str | TierSpec", n: int | None = None, verify: bool 
 def benchmark_changed(set_id: str, seed: int, detail: str) -> MjnavError:
     """The error for a held-out world that no longer regenerates as published."""
     tier = set_id.rsplit("-", 1)[0]
+    what = "validation" if set_id.endswith(".validation") else "held-out"
     return MjnavError(
-        f"held-out set {set_id}: world seed {seed} regenerates a different world ({detail}). "
+        f"{what} set {set_id}: world seed {seed} regenerates a different world ({detail}). "
         f"The benchmark changed: bump the version of tier {tier!r} in mjnav/sim/tiers.py and write a new set "
         f"with `mjnav episodes --tier {tier}` instead of editing the published one")

@@ -1,8 +1,9 @@
 """The DQN experiments of README ("DQN: presets, ablation, seeds"): train them, resume
 them, and tabulate their validation scores.
 
-Every run is ``mjnav train --agent dqn`` on medium (the paper's setting) unless its
-flags say otherwise, seed given by its name, into ``<root>/<name>``; a run that
+Every run is ``mjnav train --agent dqn`` on medium-v1 (the paper's setting, the
+tiers of issue 11's experiments) unless its flags say otherwise; the ``v2*`` families
+train on medium-v2 (issue 12), seed given by its name, into ``<root>/<name>``; a run that
 already has a checkpoint is resumed, so killing this script loses at most the
 episodes since each run's last checkpoint.
 
@@ -34,11 +35,13 @@ PIECES = {
     "soft": ["--target-update", "soft", "--tau", "0.005"],
     "scale": ["--reward-scale", "0.01"],
     "stack": ["--frame-stack", "4"],
-    "mix": ["--tier", "all"],
+    "mix": ["--tier", "all-v1"],
     "lr": ["--lr", "3e-4"],
     "best-gamma99": ["--preset", "best", "--gamma", "0.99"],
     "best-lr3e4": ["--preset", "best", "--lr", "3e-4"],
     "best": ["--preset", "best"],
+    "v2best": ["--preset", "best", "--tier", "medium-v2"],
+    "v2paper": ["--tier", "medium-v2"],
     "combo": ["--double-dqn", "true", "--loss-function", "smooth_l1", "--grad-clip", "10", "--n-steps", "3",
               "--reward-scale", "0.01", "--frame-stack", "4"],
 }
@@ -52,7 +55,7 @@ def flags_of(name: str) -> list[str]:
         raise SystemExit(f"run names look like <family>-s<seed>, family one of {', '.join(PIECES)}; got {name!r}")
     flags = list(PIECES[family])
     if "--tier" not in flags:
-        flags += ["--tier", "medium"]
+        flags += ["--tier", "medium-v1"]
     return flags + ["--seed", seed]
 
 
@@ -121,13 +124,14 @@ def heldout(root: Path, names: list[str], workers: int) -> str:
         out = root / name / "heldout.json"
         if not out.exists():
             agent = f"dqn@{root / name / 'checkpoint' / 'best.pt'}"
-            subprocess.run([mjnav, "bench", "--tier", "all", "--agents", agent, "--workers", str(workers),
+            tiers = "all" if name.startswith("v2") else "all-v1"
+            subprocess.run([mjnav, "bench", "--tier", tiers, "--agents", agent, "--workers", str(workers),
                             "--json", str(out), "--no-progress"], check=True, stdout=subprocess.DEVNULL)
         doc = json.loads(out.read_text())
         family = scores.setdefault(name.rpartition("-s")[0], {})
         for tier, t in doc["tiers"].items():
             (m,) = t["agents"].values()
-            family.setdefault(tier, []).append((m["success_rate"], m["spl"], name))
+            family.setdefault(tier.split("-")[0], []).append((m["success_rate"], m["spl"], name))
     rows = ["| DQN preset (seeds) | low SR % / SPL | medium SR % / SPL | high SR % / SPL |", "|---|---|---|---|"]
     for family, tiers in scores.items():
         cells = []

@@ -5,7 +5,10 @@ start and goal; zero heights, ordinary ground friction everywhere).
 For every tier it prints, per agent and condition, the Success Rate with its 95 %
 bootstrap interval, the mean navigation time of successes with its 95 % bootstrap
 interval, and the outcome counts (collision, tipped, stuck, timeout); it says
-whether the two conditions' intervals are disjoint.
+whether the two conditions' intervals are disjoint. Because the worlds are the same,
+it also prints the paired time difference (terrain minus flat) over the worlds that
+both conditions solved, with its 95 % bootstrap interval: unlike the unpaired means,
+it does not mix in which worlds each condition solved.
 
     python scripts/terrain_vs_flat.py --tier all --agents astar --split validation
     python scripts/terrain_vs_flat.py --tier all --agents astar,reactive --split test --json tvf.json
@@ -59,6 +62,15 @@ def summarise(records: list[dict]) -> dict:
             **{o: sum(r.outcome == o for r in recs) for o in OUTCOMES}}
 
 
+def paired_time(terrain: list[dict], flat: list[dict]) -> dict:
+    """Mean (terrain - flat) time over worlds both solved, with a 95 % bootstrap interval."""
+    flat_by_seed = {r["world_seed"]: r for r in flat}
+    diffs = np.array([r["time_s"] - flat_by_seed[r["world_seed"]]["time_s"] for r in terrain
+                      if r["outcome"] == "success" and flat_by_seed[r["world_seed"]]["outcome"] == "success"])
+    lo, hi = bootstrap_ci(diffs) if len(diffs) > 1 else (float("nan"), float("nan"))
+    return {"worlds": len(diffs), "mean_s": float(diffs.mean()) if len(diffs) else float("nan"), "ci": [lo, hi]}
+
+
 def disjoint(a, b) -> bool:
     """Whether two intervals do not overlap."""
     return a[1] < b[0] or b[1] < a[0]
@@ -105,9 +117,12 @@ def main(argv=None) -> int:
             t, f = summary["terrain"], summary["flat"]
             sr_sep = disjoint(t["success_rate_ci"], f["success_rate_ci"])
             time_sep = disjoint(t["mean_time_ci"], f["mean_time_ci"])
+            paired = paired_time(by_key[(tier, agent, "terrain")], by_key[(tier, agent, "flat")])
             print(f"{'':10} {agent:10} intervals disjoint: SR {'yes' if sr_sep else 'no'}, "
-                  f"time {'yes' if time_sep else 'no'}")
+                  f"time {'yes' if time_sep else 'no'}; paired time difference over {paired['worlds']} worlds "
+                  f"both solved: {paired['mean_s']:+.1f} s [{paired['ci'][0]:+.1f}, {paired['ci'][1]:+.1f}]")
             doc["tiers"][tier][agent] = {**summary, "sr_disjoint": sr_sep, "time_disjoint": time_sep,
+                                         "paired_time": paired,
                                          "records": {c: by_key[(tier, agent, c)] for c in CONDITIONS}}
     if args.json:
         write_bytes_atomic(args.json, (json.dumps(doc, indent=1) + "\n").encode())

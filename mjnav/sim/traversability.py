@@ -17,7 +17,7 @@ on the static map's grid, against the robot's analytic limits
 
 A cell is untraversable when its slope exceeds the steepest slope the robot can
 drive at its friction (climbing or across), its step exceeds the step a wheel
-climbs there, or its roughness exceeds :data:`ROUGHNESS_LIMIT` (calibrated against
+climbs there (both with the margin :data:`LIMIT_MARGIN`), or its roughness exceeds :data:`ROUGHNESS_LIMIT` (calibrated against
 the simulator: A* driving the v2 validation worlds high-centred, wheels hanging between
 its frictionless casters, on jagged ground reading 0.011-0.016 m). World generation
 folds untraversable cells into the static map, so SPL's shortest path and the
@@ -40,6 +40,11 @@ ROUGHNESS_LIMIT = 0.005
 """Roughness (m) above which the ground counts as untraversable: the casters ride 2 mm
 above flat ground, so jagged bumps of a few millimetres to centimetres lift the wheels
 off (mjnav choice, calibrated in simulation; see the module docstring)."""
+LIMIT_MARGIN = 0.85
+"""Ground truth keeps a margin: a cell is traversable up to this fraction of the
+analytic slope and step limits. The limits are quasi-static and measured from square
+approaches (tests/test_terrain_physics.py); driving across them at an angle, or onto
+them from a turn, A* was stuck on ground within a few percent of them (mjnav choice)."""
 SLOPE_COST = 2.0
 """Extra cost per metre, at the slope limit, growing with (slope / limit)^2 (mjnav choice)."""
 ROUGHNESS_COST = 2.0
@@ -90,8 +95,8 @@ def traversability_map(heights: np.ndarray, friction: np.ndarray, spec: TierSpec
              np.abs(heights[1:, :-1] - heights[:-1, :-1]), np.abs(heights[1:, 1:] - heights[:-1, 1:]),
              np.abs(heights[1:, 1:] - heights[:-1, :-1]), np.abs(heights[1:, :-1] - heights[:-1, 1:])]
     step = np.maximum.reduce(jumps)
-    slope_limit = limits.traversable_slope(mu, spec.robot)
-    step_limit = limits.step_limit(mu, cell, spec.robot)
+    slope_limit = LIMIT_MARGIN * limits.traversable_slope(mu, spec.robot)
+    step_limit = LIMIT_MARGIN * limits.step_limit(mu, cell, spec.robot)
     traversable = (slope <= slope_limit) & (step <= step_limit) & (roughness <= ROUGHNESS_LIMIT)
     ground = spec.features.ground_friction
     cost = (1.0 + SLOPE_COST * (slope / slope_limit) ** 2 + ROUGHNESS_COST * roughness / ROUGHNESS_LIMIT

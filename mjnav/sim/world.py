@@ -28,6 +28,10 @@ ROCK_LIBRARY_SIZE = 8
 """Distinct rock meshes per tier model; rock slots cycle through them."""
 SPAWN_CLEARANCE = 0.6
 """Start and goal keep this much clearance from static obstacles, m."""
+DETOUR_LIMIT = 1.6
+"""v2 tiers: the goal's grid distance around untraversable ground is at most this many
+times the straight line, so that a goal 18 m away stays within reach of the 50 s step
+limit (about 29 m of path at most; mjnav choice). v1 goals have no such bound."""
 MOVER_START_CLEARANCE = 1.5
 """Moving obstacles start at least this far from the start and the goal, m."""
 
@@ -259,6 +263,8 @@ def _pick_start_goal(spec, static_map, rng, debris_centres):
         dist = field[0][rows, cols]
         euclid = _distances(pts, start)
         ok = np.isfinite(dist) & (euclid >= spec.goal_distance[0]) & (euclid <= spec.goal_distance[1])
+        if spec.features.any:
+            ok &= dist <= DETOUR_LIMIT * euclid
         if ok.any():
             goal = pts[np.flatnonzero(ok)[rng.integers(ok.sum())]]
             return start, goal, field
@@ -359,12 +365,15 @@ def generate_world(spec: TierSpec, seed: int) -> World:
     static_boxes, walls, cylinders = _static_obstacles(spec, rng)
     all_boxes = static_boxes + walls
     footprints = all_boxes + _arena_walls(spec)
-    # v2: untraversable ground is occupied for SPL, reachability, spawns and movers alike.
+    # v2: untraversable ground is occupied for SPL, reachability and spawns. The movers
+    # keep v1's rule (clear of walls and static obstacles only), so they are as dense
+    # as in v1 rather than crowded into the ground the robot can drive.
     blocked, cost = (~traversability.traversable, traversability.cost) if features else (None, None)
     static_map = build_static_map(footprints, cylinders, spec.arena_half, spec.map_cell, blocked, cost)
+    mover_map = build_static_map(footprints, cylinders, spec.arena_half, spec.map_cell) if features else static_map
     debris_centres, rocks = _debris(spec, static_map, heights, rng)
     start, goal, field = _pick_start_goal(spec, static_map, rng, debris_centres)
-    movers = _movers(spec, static_map, rng, start, goal)
+    movers = _movers(spec, mover_map, rng, start, goal)
     yaw = rng.uniform(-np.pi, np.pi)
     if spec.flat_terrain:
         # The same world with its terrain flattened: start, goal, obstacles and movers
