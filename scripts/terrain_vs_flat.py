@@ -71,6 +71,15 @@ def paired_time(terrain: list[dict], flat: list[dict]) -> dict:
     return {"worlds": len(diffs), "mean_s": float(diffs.mean()) if len(diffs) else float("nan"), "ci": [lo, hi]}
 
 
+def detour_ratios(terrain: list[dict], flat: list[dict]) -> dict:
+    """SPL's L_i with the terrain over L_i of the flattened world, per world."""
+    flat_by_seed = {r["world_seed"]: r for r in flat}
+    ratio = np.array([r["shortest_path_length"] / flat_by_seed[r["world_seed"]]["shortest_path_length"]
+                      for r in terrain])
+    return {"mean": float(ratio.mean()), "median": float(np.median(ratio)),
+            "over_1.1_percent": float((ratio > 1.1).mean() * 100.0)}
+
+
 def disjoint(a, b) -> bool:
     """Whether two intervals do not overlap."""
     return a[1] < b[0] or b[1] < a[0]
@@ -106,6 +115,11 @@ def main(argv=None) -> int:
           + " ".join(f"{o:>9}" for o in OUTCOMES))
     for tier in tiers:
         doc["tiers"][tier] = {}
+        first = agents[0]
+        detour = detour_ratios(by_key[(tier, first, "terrain")], by_key[(tier, first, "flat")])
+        doc["tiers"][tier]["_detour"] = detour
+        print(f"{tier:10} L_i terrain / flat: mean {detour['mean']:.3f}, median {detour['median']:.3f}, "
+              f"over 1.1 in {detour['over_1.1_percent']:.0f} % of worlds")
         for agent in agents:
             summary = {c: summarise(by_key[(tier, agent, c)]) for c in CONDITIONS}
             for c in CONDITIONS:

@@ -74,5 +74,6 @@ def run(args) -> int:
     record = summary["record"]
     print(f"wrote {summary['path']}: {summary['frames']} frames ({summary['width']}x{summary['height']}, "
           f"{summary['fps']:g} fps); {record['outcome']} after {record['steps']} steps "
-          f"(world seed {world_seed}); rendered {summary['render_fps']:.1f} frames/s via {summary['backend']}")
+          f"({env.task.spec.id}, world seed {world_seed}); rendered {summary['render_fps']:.1f} frames/s via "
+          f"{summary['backend']}")
     return 0
