@@ -33,6 +33,13 @@ WEIGHTS_FORMAT = "mjnav-dqn-weights-v1"
 WEIGHTS_DIR = Path(__file__).resolve().parent / "weights"
 """Where the shipped weights live."""
 WEIGHTS_MANIFEST = WEIGHTS_DIR / "dqn.json"
+"""Provenance and tier map of the shipped weights for the v1 tiers."""
+
+
+def weights_manifest(version: str) -> Path:
+    """The manifest of the weights shipped for one tier version: ``dqn.json`` for v1,
+    ``dqn_<version>.json`` for later versions."""
+    return WEIGHTS_MANIFEST if version == "v1" else WEIGHTS_DIR / f"dqn_{version}.json"
 """Which weights file serves which tier, and how it was trained."""
 
 
@@ -132,19 +139,22 @@ def load_policy(tier: str) -> QValueActor:
     """The shipped DQN policy for ``tier``: a TorchRL module mapping a TensorDict
     with ``observation`` to one with ``action`` (greedy).
 
-    Which weights serve which tier is recorded in ``agents/weights/dqn.json``.
-    Raises MjnavError for an unknown tier or missing/corrupt weights.
+    Which weights serve which tier is recorded per tier version in
+    ``agents/weights/dqn.json`` (v1) and ``dqn_<version>.json`` (later versions, see
+    :func:`weights_manifest`). Raises MjnavError for an unknown tier or missing/corrupt
+    weights.
     """
-    tier = resolve_tier(tier).name  # one set of weights per tier name, whatever its version
-    if not WEIGHTS_MANIFEST.is_file():
-        raise MjnavError(f"no shipped DQN weights: {WEIGHTS_MANIFEST} is missing")
+    spec = resolve_tier(tier)
+    path = weights_manifest(spec.version)
+    if not path.is_file():
+        raise MjnavError(f"no shipped DQN weights for {spec.id}: {path} is missing")
     try:
-        manifest = json.loads(WEIGHTS_MANIFEST.read_text())
-        name = manifest["tiers"][tier]
+        manifest = json.loads(path.read_text())
+        name = manifest["tiers"][spec.name]
     except (ValueError, KeyError, TypeError):
-        raise MjnavError(f"{WEIGHTS_MANIFEST} lists no DQN weights for tier {tier!r}") from None
+        raise MjnavError(f"{path} lists no DQN weights for tier {spec.name!r}") from None
     return policy_from_weights(WEIGHTS_DIR / name)
 
 
-__all__ = ["WEIGHTS_DIR", "WEIGHTS_FORMAT", "WEIGHTS_MANIFEST", "FrameStackPolicy", "load_policy", "make_actor",
-           "make_policy", "make_q_network", "policy_from_weights", "q_network_of", "with_frame_stack"]
+__all__ = ["WEIGHTS_DIR", "WEIGHTS_FORMAT", "WEIGHTS_MANIFEST", "weights_manifest", "FrameStackPolicy", "load_policy",
+           "make_actor", "make_policy", "make_q_network", "policy_from_weights", "q_network_of", "with_frame_stack"]

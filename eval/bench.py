@@ -3,16 +3,18 @@
 Episodes are independent: each one regenerates its world from its seed and every
 agent resets per episode, so the results do not depend on which process ran
 which episode. With ``workers > 1`` the episodes of each tier are dealt out
-round-robin to worker processes (each builds one environment per tier); records
-are put back in set order, so the output equals that of ``workers=1``.
-"""
+round-robin in chunks to worker processes, or to Ray tasks (each builds one
+environment per tier); records are put back in set order, so the output equals
+that of ``workers=1``."""
 
 from __future__ import annotations
 
+import contextlib
 import io
 import json
 import math
 import multiprocessing
+import os
 import pathlib
 import queue
 import shutil
@@ -34,6 +36,7 @@ from mjnav import __version__
 from mjnav.agents.registry import PRIVILEGED_NOTES, display_name, is_privileged, load_agent
 from mjnav.envs.dm import make_env
 from mjnav.errors import MjnavError
+from mjnav.eval import ray_backend
 from mjnav.eval.episodes import benchmark_changed, load_episode_set
 from mjnav.eval.metrics import aggregate
 from mjnav.eval.records import EpisodeRecord
@@ -52,6 +55,8 @@ mean wheel slip and motor energy."""
 PHYSICS_COLUMNS = (("mean_max_roll_deg", "{:.1f}"), ("mean_max_pitch_deg", "{:.1f}"),
                    ("mean_wheel_slip_m_s", "{:.3f}"), ("mean_energy_j", "{:.0f}"))
 """Aggregate keys and formats of the table's physics columns, in column order."""
+BACKENDS = ("process", "ray")
+"""Where the bench's chunks run: a local process pool, or Ray tasks (the ``ray`` extra)."""
 
 
 def run_chunk(tier: str, seeds: Sequence[int], fingerprints: Sequence[str], agents: Sequence[str],
@@ -129,93 +134,97 @@ def _abort_pool(pool) -> None:
             process.terminate()
 
 
-def run_bench(tiers: Sequence[str], agents: Sequence[str], episodes: int | None = None, workers: int = 1,
-              progress: bool = True, agent_step_timeout: Optional[float] = DEFAULT_AGENT_STEP_TIMEOUT_S) -> dict:
-    """Evaluate ``agents`` on the held-out sets of ``tiers``.
+def default_workers() -> int:
+    """One worker per core this process may run on (its CPU affinity, where the OS has one)."""
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
 
-    Args:
-      tiers: tier names.
-      agents: shipped agent names or ``module:factory`` plug-ins.
-      episodes: a prefix of each tier's set; default the whole set.
-      workers: processes to spread the episodes over.
-      progress: show a tqdm progress bar on stderr.
-      agent_step_timeout: wall-clock seconds one agent call may take (None: no limit).
 
-    Returns the results document (see :func:`results_document`). An agent that
-    fails, exits or hangs raises one MjnavError, from a worker process too.
-    """
-    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+def run_bench(tiers: Sequence[str], agents: Sequence[str], episodes: int | None = None, workers: int | None = 1,
+              progress: bool = True, agent_step_timeout: Optional[float] = DEFAULT_AGENT_STEP_TIMEOUT_S,
+              backend: str = "process", address: Optional[str] = None) -> dict:
+    """Evaluate ``agents`` (shipped names or ``module:factory`` plug-ins) on the held-out
+    sets of ``tiers``: ``episodes`` of each (default all), a tqdm bar on stderr if
+    ``progress``, an agent call failing past ``agent_step_timeout`` s (None: no limit).
+
+    ``backend``: ``process``, a pool of ``workers`` local processes (one chunk per tier
+    runs in this process), or ``ray``, Ray tasks (:mod:`mjnav.eval.ray_backend`) on a
+    local runtime of ``workers`` CPUs or on the cluster at ``address``. ``workers``
+    None: one per core (:func:`default_workers`), or per CPU of the cluster.
+
+    Returns :func:`results_document`'s, the same for any backend and worker count but its
+    ``workers`` and ``wall_time_s``. A failing, exiting or hanging agent: one MjnavError."""
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
         raise MjnavError(f"workers must be a positive integer, got {workers!r}")
+    if backend not in BACKENDS:
+        raise MjnavError(f"unknown bench backend {backend!r}; use one of {', '.join(BACKENDS)}")
+    if address is not None and backend != "ray":
+        raise MjnavError("--address (a Ray cluster) needs --backend ray")
     if not agents:
         raise MjnavError("no agents to evaluate")
     agents = check_agent_names(agents)
     agent_step_timeout = check_step_timeout(agent_step_timeout)
     sets = {tier: load_episode_set(tier, episodes, verify=False) for tier in tiers}
     total = sum(len(s) for s in sets.values()) * len(agents)
-    bar = None
-    if progress:
-        bar = tqdm(total=total, desc="mjnav bench", unit="ep", file=sys.stderr)
     started = time.time()
-    chunks = []  # (tier, episode indices)
-    for tier, episode_set in sets.items():
-        n_workers = min(workers, len(episode_set))
-        for k in range(n_workers):
-            chunks.append((tier, list(range(k, len(episode_set), n_workers))))
-    results = []
-    try:
-        if workers == 1:
-            for tier, idx in chunks:
-                s = sets[tier]
-                results.append(run_chunk(tier, [s.seeds[i] for i in idx], [s.fingerprints[i] for i in idx],
-                                         agents, on_episode=(bar.update if bar is not None else None),
-                                         agent_step_timeout=agent_step_timeout))
-        else:
-            ctx = multiprocessing.get_context("spawn")
-            progress_queue = ctx.Queue()
-            with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_worker,
-                                     initargs=(progress_queue,)) as pool:
-                futures = [pool.submit(_worker_chunk, tier, [sets[tier].seeds[i] for i in idx],
-                                       [sets[tier].fingerprints[i] for i in idx], list(agents), agent_step_timeout)
-                           for tier, idx in chunks]
-                try:
-                    while not all(f.done() for f in futures):
-                        # The first failed chunk ends the bench: its error is the one reported.
-                        failed = next((f for f in futures if f.done() and f.exception() is not None), None)
-                        if failed is not None:
-                            failed.result()
-                        try:
-                            progress_queue.get(timeout=0.2)
-                            if bar is not None:
-                                bar.update(1)
-                        except queue.Empty:
-                            pass
-                    results = [f.result() for f in futures]
-                except BrokenProcessPool as e:
-                    _abort_pool(pool)
-                    raise MjnavError(f"a bench worker process died ({e}); an agent may have called "
-                                     "os._exit or crashed the interpreter; run with --workers 1 to see "
-                                     "which") from None
-                except BaseException:
-                    _abort_pool(pool)
-                    raise
+    with (ray_backend.runtime(None if address else workers or default_workers(), address)
+          if backend == "ray" else contextlib.nullcontext(default_workers())) as cpus:
+        workers = workers or cpus
+        chunks = [(tier, list(range(k, len(s), min(workers, len(s)))))
+                  for tier, s in sets.items() for k in range(min(workers, len(s)))]
+        jobs = [dict(tier=tier, seeds=[sets[tier].seeds[i] for i in idx], agents=agents,
+                     fingerprints=[sets[tier].fingerprints[i] for i in idx], agent_step_timeout=agent_step_timeout)
+                for tier, idx in chunks]
+        bar = tqdm(total=total, desc="mjnav bench", unit="ep", file=sys.stderr) if progress else None
+        try:
+            if backend == "ray":  # the bar advances as each task ends
+                results = ray_backend.run_tasks(run_chunk, jobs, None if bar is None else lambda r: bar.update(len(r)))
+            elif len(chunks) == len(sets):  # one chunk per tier: no process to start
+                results = [run_chunk(**job, on_episode=None if bar is None else bar.update) for job in jobs]
+            else:
+                results = _run_pool(jobs, workers, bar)
+        finally:
             if bar is not None:
-                bar.n = total
-                bar.refresh()
-    finally:
-        if bar is not None:
-            bar.close()
+                bar.close()
     records = _reorder(chunks, results, sets, agents)
     return results_document(records, sets, agents, workers=workers, wall_time_s=time.time() - started)
 
 
+def _run_pool(jobs, workers: int, bar) -> list:
+    """The chunks' records, each chunk run by a pool of ``workers`` spawned processes."""
+    ctx = multiprocessing.get_context("spawn")
+    progress_queue = ctx.Queue()
+    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_worker,
+                             initargs=(progress_queue,)) as pool:
+        futures = [pool.submit(_worker_chunk, **job) for job in jobs]
+        try:
+            while not all(f.done() for f in futures):
+                # The first failed chunk ends the bench: its error is the one reported.
+                failed = next((f for f in futures if f.done() and f.exception() is not None), None)
+                if failed is not None:
+                    failed.result()
+                with contextlib.suppress(queue.Empty):
+                    progress_queue.get(timeout=0.2)
+                    if bar is not None:
+                        bar.update(1)
+            results = [f.result() for f in futures]
+        except BrokenProcessPool as e:
+            _abort_pool(pool)
+            raise MjnavError(f"a bench worker process died ({e}); an agent may have called "
+                             "os._exit or crashed the interpreter; run with --workers 1 to see "
+                             "which") from None
+        except BaseException:
+            _abort_pool(pool)
+            raise
+    if bar is not None:
+        bar.update(bar.total - bar.n)
+    return results
+
+
 def _reorder(chunks, results, sets, agents) -> list[dict]:
     """Records in (tier, agent, set index) order, whatever chunk ran them."""
-    by_key = {}
-    for (tier, idx), chunk_records in zip(chunks, results):
-        per_agent = len(idx)
-        for a, agent in enumerate(agents):
-            for j, i in enumerate(idx):
-                by_key[(tier, agent, i)] = chunk_records[a * per_agent + j]
+    by_key = {(tier, agent, i): chunk_records[a * len(idx) + j]  # a chunk's records are in (agent, episode) order
+              for (tier, idx), chunk_records in zip(chunks, results)
+              for a, agent in enumerate(agents) for j, i in enumerate(idx)}
     return [by_key[(tier, agent, i)] for tier in sets for agent in agents for i in range(len(sets[tier]))]
 
 

@@ -17,5 +17,6 @@ python -m pip install -q "torch==2.13.0"
 # setuptools prints an information notice ("Editable installation ... folders with the
 # same name as your package") for every editable install of a package-dir layout like
 # ours; it is expected and not a problem, so it is filtered here (and only here).
-PYTHONWARNINGS="ignore:Editable installation" python -m pip install -q -e ".[test]"
+# The ray extra is installed too, so that the Ray bench tests run for real (CI runs this script).
+PYTHONWARNINGS="ignore:Editable installation" python -m pip install -q -e ".[test,ray]"
 echo "mjnav installed in .venv"

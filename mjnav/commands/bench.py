@@ -13,7 +13,7 @@ import torch
 from mjnav.agents.registry import SHIPPED_AGENTS, available_agents
 from mjnav.commands.video_options import add_video_arguments, record_videos_for_bench, videos_requested
 from mjnav.errors import MjnavError
-from mjnav.eval import bench
+from mjnav.eval import bench, ray_backend
 from mjnav.eval.rollout import DEFAULT_AGENT_STEP_TIMEOUT_S, check_step_timeout
 from mjnav.io import check_output_path
 from mjnav.sim.tiers import TIER_HELP, expand_tiers
@@ -39,7 +39,15 @@ def add_parser(subparsers) -> None:
                    help="write bar charts of SR, SPL, collisions, time, tip-overs, stuck episodes, timeouts, "
                         "max roll and pitch, wheel slip and energy to this .png, .pdf, .svg, ... file "
                         "(its directory must exist)")
-    p.add_argument("--workers", default="1", help="processes to spread the episodes over (default: 1)")
+    p.add_argument("--workers", default=None,
+                   help="processes (or Ray CPUs) to spread the episodes over (default: one per core; with "
+                        "--address, every CPU of the cluster); the records are the same for any count")
+    p.add_argument("--backend", default="process", metavar="{process,ray}",
+                   help="process: a pool of local processes (default); ray: Ray tasks, on a local Ray runtime "
+                        f"or the cluster at --address (needs the extra: {ray_backend.INSTALL_HINT})")
+    p.add_argument("--address", default=None, metavar="HOST:PORT",
+                   help="with --backend ray, join the Ray cluster whose head is there (`ray start --head`; "
+                        "port 6379 by default) instead of starting a local runtime")
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     p.add_argument("--agent-step-timeout", default=str(DEFAULT_AGENT_STEP_TIMEOUT_S), metavar="SECONDS",
                    help=f"fail when an agent takes longer than this on one step "
@@ -61,7 +69,15 @@ def run(args) -> int:
     """Run the bench and print the tables."""
     tiers = expand_tiers(args.tier)
     episodes = None if args.episodes is None else _positive_int(args.episodes, "--episodes")
-    workers = _positive_int(args.workers, "--workers")
+    workers = None if args.workers is None else _positive_int(args.workers, "--workers")
+    if args.backend not in bench.BACKENDS:
+        raise MjnavError(f"--backend must be one of {', '.join(bench.BACKENDS)}, got {args.backend!r}")
+    if args.address is not None and args.backend != "ray":
+        raise MjnavError("--address (a Ray cluster) needs --backend ray")
+    if args.backend == "ray":  # before any agent loads: a missing extra or a dead cluster must not cost a bench
+        ray_backend.import_ray()
+        if args.address is not None:
+            ray_backend.check_address(args.address)
     step_timeout = check_step_timeout(args.agent_step_timeout, "--agent-step-timeout")
     # Every output is checked before any episode runs: a typo must not cost a bench.
     json_path = None if args.json is None else check_output_path(args.json, "--json")
@@ -89,8 +105,9 @@ def run(args) -> int:
 
     started = time.time()
     document = bench.run_bench(tiers, agents, episodes=episodes, workers=workers,
-                               progress=not args.no_progress, agent_step_timeout=step_timeout)
-    document["command"] = "mjnav bench " + " ".join(_argv_of(args))
+                               progress=not args.no_progress, agent_step_timeout=step_timeout,
+                               backend=args.backend, address=args.address)
+    document["command"] = "mjnav bench " + " ".join(_argv_of(args, document["workers"]))
     for tier in tiers:
         print(bench.format_table(document, tier))
         print()
@@ -104,7 +121,8 @@ def run(args) -> int:
     if n_videos:
         _record_videos(args, document, tiers, agents)
     print(f"mjnav bench: {len(agents)} agent(s) x {sum(d['episodes'] for d in document['tiers'].values())} "
-          f"episodes in {time.time() - started:.1f} s with {workers} worker(s)")
+          f"episodes in {time.time() - started:.1f} s with {document['workers']} worker(s)"
+          + (" (Ray)" if args.backend == "ray" else ""))
     return 0
 
 
@@ -141,14 +159,18 @@ def _record_videos(args, document, tiers, agents) -> None:
                 print(f"video: {summary['path']} ({rec['outcome']} after {rec['steps']} steps){note}")
 
 
-def _argv_of(args) -> list[str]:
+def _argv_of(args, workers: int) -> list[str]:
     out = [f"--tier {args.tier}"]
     if args.agents or args.agents_single:
         out.append(f"--agents {args.agents or args.agents_single}")
     for flag in ("episodes", "json", "plot"):
         if getattr(args, flag) is not None:
             out.append(f"--{flag} {getattr(args, flag)}")
-    out.append(f"--workers {args.workers}")
+    out.append(f"--workers {workers}")
+    if args.backend != "process":
+        out.append(f"--backend {args.backend}")
+    if args.address is not None:
+        out.append(f"--address {args.address}")
     if float(args.agent_step_timeout) != DEFAULT_AGENT_STEP_TIMEOUT_S:
         out.append(f"--agent-step-timeout {args.agent_step_timeout}")
     return out

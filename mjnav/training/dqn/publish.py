@@ -1,8 +1,9 @@
 """Ship a run's policy as the reference DQN weights, with its provenance.
 
 ``publish_weights`` copies a run's ``best.pt`` (the policy with the best mean
-validation SPL) to ``agents/weights/dqn_<tier>.pt`` and writes
-``agents/weights/dqn.json``: the command, seed, configuration, wall time, machine,
+validation SPL) to ``agents/weights/dqn_<tier>.pt`` and writes the manifest of the
+run's tier version (``agents/weights/dqn.json`` for v1, ``dqn_<version>.json`` for
+later ones, see :func:`mjnav.agents.dqn.weights_manifest`): the command, seed, configuration, wall time, machine,
 counters, validation scores and which tiers the policy serves.
 """
 
@@ -16,11 +17,11 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from mjnav.agents.dqn import WEIGHTS_DIR, WEIGHTS_FORMAT
+from mjnav.agents.dqn import WEIGHTS_DIR, WEIGHTS_FORMAT, weights_manifest
 from mjnav.io import write_bytes_atomic
-from mjnav.sim.tiers import TIERS
+from mjnav.sim.tiers import TIERS, resolve_tier
 from mjnav.training.dqn.checkpoint import load_checkpoint, save_atomic
-from mjnav.training.dqn.config import DQNConfig
+from mjnav.training.dqn.config import DQNConfig, world_tiers
 
 
 def machine_description() -> str:
@@ -60,4 +61,6 @@ def publish_weights(run_dir: "str | Path", command: str, note: str = "", dest_di
         "tiers": {tier: name for tier in TIERS},
         "note": note,
     }
-    return write_bytes_atomic(dest_dir / "dqn.json", (json.dumps(record, indent=2) + "\n").encode())
+    version = resolve_tier(world_tiers(cfg)[0]).version
+    return write_bytes_atomic(dest_dir / weights_manifest(version).name,
+                              (json.dumps(record, indent=2) + "\n").encode())
