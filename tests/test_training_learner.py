@@ -64,7 +64,7 @@ def test_compiled_loss_equals_the_eager_loss():
 
 def test_config_checks_collector_and_compile():
     with pytest.raises(MjnavError, match="collector"):
-        DQNConfig(collector="ray").validate()
+        DQNConfig(collector="bogus").validate()
     with pytest.raises(MjnavError, match="compile"):
         DQNConfig(compile="yes").validate()
 

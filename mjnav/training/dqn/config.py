@@ -15,7 +15,7 @@ from mjnav.sim.tiers import LATEST_VERSION, TIER_IDS, TIERS, expand_tiers, resol
 
 MAX_UTD_RATIO = 64
 """Most gradient updates per collected frame a run may ask for."""
-COLLECTORS = ("async", "sync")
+COLLECTORS = ("async", "ray", "sync")
 """Collection modes: see ``DQNConfig.collector``."""
 LOSS_FUNCTIONS = ("l2", "smooth_l1")
 """``DQNConfig.loss_function`` values (TorchRL ``DQNLoss(loss_function=...)``)."""
@@ -106,7 +106,10 @@ class DQNConfig:
     """TorchRL logger: csv or tensorboard (not in Table 1)."""
     collector: str = "async"
     """async: a TorchRL AsyncCollector steps the worlds in its own process while the learner trains;
-    sync: collect, then learn, in one process, bit-reproducible for a seed (not in Table 1; speed only)."""
+    sync: collect, then learn, in one process, bit-reproducible for a seed; ray: the worlds split over
+    several Ray actors (collectors) that collect in parallel (needs mjnav[ray]) (not in Table 1; speed only)."""
+    collectors: int = 1
+    """Ray actors that share the num_envs worlds, each on its own world seeds (collector=ray only; not in Table 1)."""
     compile: bool = True
     """torch.compile the DQN loss (same maths, about 30 s of compiling on the first update; not in Table 1)."""
 
@@ -155,6 +158,16 @@ class DQNConfig:
             resolve_tier(tier)
         if self.collector not in COLLECTORS:
             raise MjnavError(f"collector must be one of {', '.join(COLLECTORS)}, got {self.collector!r}")
+        if isinstance(self.collectors, bool) or not isinstance(self.collectors, int) or self.collectors < 1:
+            raise MjnavError(f"collectors must be an integer >= 1, got {self.collectors!r}")
+        if self.collector != "ray" and self.collectors != 1:
+            raise MjnavError(f"collectors ({self.collectors}) applies to collector=ray only, "
+                             f"not collector={self.collector}")
+        if self.collector == "ray":
+            if self.num_envs % self.collectors:
+                raise MjnavError(f"collector=ray splits the num_envs ({self.num_envs}) worlds over the "
+                                 f"collectors ({self.collectors}): num_envs must be a multiple of collectors")
+            require_ray()
         if not isinstance(self.compile, bool):
             raise MjnavError(f"compile must be true or false, got {self.compile!r}")
         if self.logger not in ("csv", "tensorboard"):
@@ -222,6 +235,15 @@ def config_field_docs() -> dict[str, str]:
                 and isinstance(nxt.value, ast.Constant) and isinstance(nxt.value.value, str)):
             docs[node.target.id] = nxt.value.value.strip()
     return docs
+
+
+def require_ray():
+    """The ``ray`` module, or MjnavError (one line) naming the extra that installs it."""
+    try:
+        import ray
+    except ImportError:
+        raise MjnavError('collector=ray needs Ray, which is not installed here: pip install "mjnav[ray]"') from None
+    return ray
 
 
 def epsilon_after(episodes: int, cfg: DQNConfig) -> float:

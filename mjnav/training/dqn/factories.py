@@ -9,6 +9,8 @@ same network, and a resumed run replaces every part's state from its checkpoint.
 from __future__ import annotations
 
 import functools
+import math
+import os
 import time
 import warnings
 from dataclasses import dataclass
@@ -37,7 +39,7 @@ from mjnav.agents.dqn import make_actor, make_q_network
 from mjnav.envs.torchrl_env import NavigationEnv, make_torchrl_env
 from mjnav.errors import MjnavError
 from mjnav.tasks.spaces import N_ACTIONS
-from mjnav.training.dqn.config import DQNConfig, world_tiers
+from mjnav.training.dqn.config import DQNConfig, require_ray, world_tiers
 from mjnav.training.dqn.learner import Learner
 
 BUFFER_KEYS = ("observation", "action", ("next", "observation"), ("next", "reward"),
@@ -55,6 +57,14 @@ def make_training_env(tiers: tuple[str, ...], seed: int, max_steps: int, frame_s
     if frame_stack == 1:
         return env
     return TransformedEnv(env, CatFrames(N=frame_stack, dim=-1, in_keys=["observation"]))
+
+
+def make_actor_training_env(tiers: tuple[str, ...], seed: int, max_steps: int, frame_stack: int) -> EnvBase:
+    """:func:`make_training_env` for a Ray actor, which first seeds the actor's torch
+    (its epsilon-greedy draws) with ``seed``: a Ray worker starts on an arbitrary
+    torch seed, so the actors would otherwise explore on unrelated, unrepeatable streams."""
+    torch.manual_seed(seed)
+    return make_training_env(tiers, seed, max_steps, frame_stack)
 
 
 def make_env_factory(cfg: DQNConfig, seed: int) -> Callable[[], EnvBase]:
@@ -75,6 +85,37 @@ def collector_world_seed(cfg: DQNConfig, frames: int) -> int:
     if frames == 0:
         return cfg.seed
     return int(np.random.SeedSequence([cfg.seed, frames]).generate_state(1)[0])
+
+
+def ray_world_seed(cfg: DQNConfig, frames: int, index: int) -> int:
+    """World seed of Ray collector ``index`` started after ``frames`` frames: its own
+    stream, derived from ``(cfg.seed, frames, index)``, so that no two collectors of
+    a run, and no two of its starts (the first call and each resume, which start
+    after different frame counts), draw their worlds from the same stream."""
+    return int(np.random.SeedSequence([cfg.seed, frames, index]).generate_state(1)[0])
+
+
+def make_ray_env_factories(cfg: DQNConfig, frames: int = 0) -> list[Callable[[], EnvBase]]:
+    """One picklable env factory per Ray collector: collector k steps worlds
+    ``k*m .. k*m+m-1`` of the run's ``cfg.num_envs`` (``m = num_envs / collectors``,
+    their tiers from ``config.world_tiers``); ``ray_world_seed(cfg, frames, k)`` seeds
+    its worlds' streams and its actor's torch (:func:`make_actor_training_env`)."""
+    tiers, m = world_tiers(cfg), cfg.num_envs // cfg.collectors
+    return [functools.partial(make_actor_training_env, tuple(tiers[k * m:(k + 1) * m]),
+                              ray_world_seed(cfg, frames, k), cfg.max_steps, cfg.frame_stack)
+            for k in range(cfg.collectors)]
+
+
+def ray_init_kwargs(cfg: DQNConfig) -> dict:
+    """``ray.init`` arguments when this process has no Ray runtime: join the cluster
+    named by ``RAY_ADDRESS`` if set, else start a fresh local runtime (never one found
+    running on the machine) with a CPU slot per collector, at least this machine's
+    cores, and no dashboard; the workers' output is kept out of ours."""
+    quiet = {"log_to_driver": False, "logging_level": "error"}
+    if os.environ.get("RAY_ADDRESS"):
+        return quiet
+    return {"address": "local", "num_cpus": max(cfg.collectors, os.cpu_count() or 1), "include_dashboard": False,
+            **quiet}
 
 
 def action_spec() -> Categorical:
@@ -117,15 +158,99 @@ def make_collector(cfg: DQNConfig, parts: "DQNParts", frames: int = 0):
     ``AsyncCollector`` that builds its own env (``make_env_factory``) in a worker
     process with one torch thread and keeps stepping it while the learner trains;
     the loop pushes the policy's weights and epsilon to it after every batch with
-    ``update_policy_weights_()``.
+    ``update_policy_weights_()``. ``ray``: see :func:`make_ray_collector`.
     """
     if cfg.collector == "sync":
         return Collector(parts.env, parts.policy, frames_per_batch=cfg.frames_per_batch, total_frames=-1,
                          exploration_type=ExplorationType.RANDOM, auto_register_policy_transforms=False)
     policy = TensorDictSequential(parts.actor, parts.exploration)
+    if cfg.collector == "ray":
+        return make_ray_collector(cfg, policy, frames)
     return AsyncCollector(make_env_factory(cfg, collector_world_seed(cfg, frames)), policy,
                           frames_per_batch=cfg.frames_per_batch, total_frames=-1,
                           exploration_type=ExplorationType.RANDOM, num_sub_threads=1)
+
+
+def make_ray_collector(cfg: DQNConfig, policy: TensorDictSequential, frames: int = 0):
+    """TorchRL's ``RayCollector`` over ``cfg.collectors`` Ray actors (one CPU each), each
+    a ``Collector`` over its share of the worlds (:func:`make_ray_env_factories`),
+    synchronous: every batch stacks one sub-batch per actor, so that it has the
+    (world, time) layout of the other modes, world i of collector k being world
+    ``k*m + i`` of the run.
+
+    A Ray runtime is started (:func:`ray_init_kwargs`) only if none is up in this
+    process, and then shut down with the collector; one started by the caller is
+    left running. The actors receive the policy once here and, like the async
+    collector's worker, its weights and epsilon after every batch
+    (``update_policy_weights_()``, TorchRL's ``RayWeightSyncScheme``).
+
+    Resume, as with ``async``: the actors' worlds are not in the checkpoint, so a
+    resumed run starts every actor on a fresh stream (``ray_world_seed`` of the
+    checkpoint's frame count); the episodes in flight at the checkpoint are dropped
+    from the log and redone on new worlds, so no episode is lost or logged twice,
+    but the resumed run is not bit for bit the uninterrupted one.
+    """
+    ray = require_ray()
+    with warnings.catch_warnings():  # torchrl's own deprecations, as at the top of this module
+        warnings.simplefilter("ignore", DeprecationWarning)
+        from torchrl.collectors.distributed import RayCollector
+
+    class MjnavRayCollector(RayCollector):
+        """``RayCollector`` whose ``shutdown`` also stops the Ray runtime it started, and
+        which lets go of its actors when its constructor fails (e.g. an actor that died
+        building its env): else its ``__del__`` would call ``ray.kill`` after Ray is shut
+        down, and Ray would start a new runtime for it at exit."""
+
+        owns_ray = False
+
+        def __init__(self, *args, **kwargs):
+            try:
+                super().__init__(*args, **kwargs)
+            except BaseException:
+                for actor in self.__dict__.pop("_remote_collectors", []):
+                    try:
+                        ray.kill(actor, no_restart=True)
+                    except Exception:
+                        pass
+                if "_runtime_lease" in self.__dict__:
+                    self._runtime_lease.release()
+                raise
+
+        def shutdown(self, timeout: float | None = None, shutdown_ray: bool = False) -> None:
+            """Stop the actors, then Ray itself if this collector started it."""
+            try:
+                super().shutdown(timeout=timeout, shutdown_ray=False)
+            finally:
+                if self.owns_ray or shutdown_ray:
+                    self.owns_ray = False
+                    ray.shutdown()
+
+    started = not ray.is_initialized()
+    if started:
+        ray.init(**ray_init_kwargs(cfg))
+    cpus = ray.cluster_resources().get("CPU", 0)
+    if cpus < cfg.collectors:  # the actors would wait for a CPU forever
+        if started:
+            ray.shutdown()
+        raise MjnavError(f"the Ray runtime has {cpus:g} CPUs, fewer than the {cfg.collectors} collectors "
+                         f"(one CPU each); start it with more or pass fewer --collectors")
+    collector = None
+    try:
+        collector = MjnavRayCollector(
+            # total_frames: RayCollector stops at once on -1 (the endless value of the other collectors).
+            make_ray_env_factories(cfg, frames), policy, frames_per_batch=cfg.frames_per_batch,
+            total_frames=math.inf, exploration_type=ExplorationType.RANDOM, sync=True,
+            remote_configs={"num_cpus": 1}, collector_kwargs={"auto_register_policy_transforms": False})
+        collector.owns_ray = started
+        collector.update_policy_weights_()  # connect the weight sync before the first batch
+    except BaseException:
+        if collector is not None:
+            collector.owns_ray = False
+            collector.shutdown()
+        if started:
+            ray.shutdown()
+        raise
+    return collector
 
 
 def make_replay_buffer(cfg: DQNConfig) -> TensorDictReplayBuffer:
@@ -202,7 +327,7 @@ class DQNParts:
     """The TorchRL modules of one run."""
 
     env: "NavigationEnv | None"
-    """The training env of a synchronous run (an asynchronous collector builds its own)."""
+    """The training env of a synchronous run (an async or Ray collector builds its own)."""
     actor: QValueActor
     exploration: EGreedyModule
     policy: TensorDictSequential

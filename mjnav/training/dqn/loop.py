@@ -68,6 +68,9 @@ def train(cfg: DQNConfig | None = None, out_dir: "str | Path | None" = None, res
         del ckpt  # the replay buffer's copy is large
     logger = make_logger(cfg.logger, run_dir / "log")
     validator = Validator(validation_tiers(cfg), cfg.eval_episodes) if cfg.eval_episodes > 0 else None
+    # An async or Ray collector copies the policy when it is built, and acts with that
+    # copy until the first weight push: give it the epsilon the run has reached.
+    parts.exploration.eps.fill_(epsilon_after(state.episodes, cfg))
     collector = make_collector(cfg, parts, frames=state.frames)
     if torch_rng is not None:
         # Building a collector draws random numbers (a probe of the policy), as it did
@@ -103,8 +106,8 @@ def train(cfg: DQNConfig | None = None, out_dir: "str | Path | None" = None, res
                 if warm is None:  # the first updates (and the compile) are done
                     warm = (time.perf_counter(), state.frames)
             timing["learner"] += time.perf_counter() - t0
-            if cfg.collector == "async":
-                # The worker's next batches act with these weights and this epsilon.
+            if cfg.collector in ("async", "ray"):
+                # The workers' next batches act with these weights and this epsilon.
                 t0 = time.perf_counter()
                 parts.exploration.eps.fill_(epsilon_after(state.episodes, cfg))
                 collector.update_policy_weights_()
