@@ -143,7 +143,7 @@ def test_load_policy_errors(tmp_path):
 
 
 # ---- shipped weights ---------------------------------------------------------------
-@pytest.mark.parametrize("tier", ["low", "medium", "high"])
+@pytest.mark.parametrize("tier", ["low", "medium", "high", "low-v1", "medium-v1", "high-v1"])
 def test_shipped_weights_load_and_act(tier):
     policy = dqn.load_policy(tier)
     out = policy(TensorDict({"observation": torch.zeros(12)}, batch_size=[]))
@@ -160,13 +160,14 @@ def test_shipped_weights_drive_an_episode():
 
     env = mjnav.make_env("medium", world_seeds=[2**31 + 5_000_000], max_steps=40)
     record = run_episode(env, dqn.load_policy("medium"), "dqn")
-    assert record.steps <= 40 and record.outcome in ("success", "collision", "tipped", "timeout")
+    assert record.steps <= 40 and record.outcome in ("success", "collision", "tipped", "stuck", "timeout")
 
 
-def test_weights_record_is_complete():
+@pytest.mark.parametrize("version", ["v1", "v2"])
+def test_weights_record_is_complete(version):
     import json
 
-    meta = json.loads(dqn.WEIGHTS_MANIFEST.read_text())
+    meta = json.loads(dqn.weights_manifest(version).read_text())
     for key in ("command", "seed", "wall_time_s", "machine", "episodes", "tiers"):
         assert key in meta, key
     for name in set(meta["tiers"].values()):
