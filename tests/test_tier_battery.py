@@ -237,7 +237,10 @@ def test_moving_obstacle_hitting_a_standing_robot_is_a_collision(tier):
 def test_collision_broadphase_changes_nothing(tier):
     """Gating the per-substep contact check by the scan gives the same episodes as checking always."""
     def episodes(always_check):
-        env = mjnav.make_env(tier, seed=21)
+        # v2 on flattened terrain: random driving there mostly ends stuck before it meets
+        # an obstacle, and the check under test is about obstacles only.
+        flat = FLAT if mjnav.get_tier(tier).features.any else {}
+        env = mjnav.make_env(tier, seed=21, **flat)
         if always_check:
             env.task._contact_check_range = float("inf")
         rng = np.random.default_rng(5)
