@@ -112,6 +112,13 @@ def _mesa(rng, spec, coords):
     return height * np.minimum(np.minimum(ramp, cliff_u), cliff_v)
 
 
+def _slab(u, v, half_length: float, half_width: float, cell: float) -> np.ndarray:
+    """1 inside the rectangle |u| <= half_length, |v| <= half_width, 0 outside; its
+    edges change over one heightfield cell (a ledge's step, a ditch's wall)."""
+    return np.minimum(np.clip(1.0 - (np.abs(u) - half_length) / cell, 0.0, 1.0),
+                      np.clip(1.0 - (np.abs(v) - half_width) / cell, 0.0, 1.0))
+
+
 def _ridge(rng, spec, coords):
     f = spec.features
     centre = _centre(rng, spec, 2.0)
@@ -134,11 +141,7 @@ def _step(rng, spec, coords):
     width = rng.uniform(1.0, 2.5)
     height = rng.uniform(*f.step_height)
     u, v = _local_frame(coords, centre, yaw)
-    cell = spec.map_cell
-    # A raised slab: its edges rise over one heightfield cell.
-    inside = np.minimum(np.clip(1.0 - (np.abs(u) - length / 2) / cell, 0.0, 1.0),
-                        np.clip(1.0 - (np.abs(v) - width / 2) / cell, 0.0, 1.0))
-    return height * inside
+    return height * _slab(u, v, length / 2, width / 2, spec.map_cell)
 
 
 def _ditch(rng, spec, coords):
@@ -149,10 +152,7 @@ def _ditch(rng, spec, coords):
     depth = rng.uniform(*f.ditch_depth)
     width = rng.uniform(*f.ditch_width)
     u, v = _local_frame(coords, centre, yaw)
-    cell = spec.map_cell
-    inside = np.minimum(np.clip(1.0 - (np.abs(v) - width / 2) / cell, 0.0, 1.0),
-                        np.clip(1.0 - (np.abs(u) - length / 2) / cell, 0.0, 1.0))
-    return -depth * inside
+    return -depth * _slab(u, v, length / 2, width / 2, spec.map_cell)
 
 
 def _crater(rng, spec, coords):
