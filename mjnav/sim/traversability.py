@@ -18,8 +18,9 @@ on the static map's grid, against the robot's analytic limits
 A cell is untraversable when its slope exceeds the steepest slope the robot can
 drive at its friction (climbing or across), its step exceeds the step a wheel
 climbs there (both with the margin :data:`LIMIT_MARGIN`), or its roughness exceeds
-:data:`ROUGHNESS_LIMIT` (calibrated against the simulator: A* driving the v2 validation worlds high-centred, wheels hanging between
-its frictionless casters, on jagged ground reading 0.011-0.016 m). World generation
+:data:`ROUGHNESS_LIMIT` (calibrated against the simulator: A* driving the v2 validation
+worlds high-centred, wheels hanging between its frictionless casters, on jagged ground
+reading 0.011-0.016 m). World generation
 folds untraversable cells into the static map, so SPL's shortest path and the
 start-goal reachability never cross them; A* also plans on ``cost``.
 """
