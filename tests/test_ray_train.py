@@ -149,7 +149,10 @@ def test_ray_run_killed_after_a_checkpoint_resumes_without_gaps_or_duplicates(tm
     assert killed_with_extra
     saved = load_checkpoint(ckpt_path)["counters"]["episodes"]
     before = read_scalar_log(run, "return")
-    assert len(before) > saved
+    # Usually the log is ahead of the checkpoint here (episodes to drop on resume); a
+    # checkpoint written between the check above and the kill can catch it up, which
+    # leaves nothing to drop but must resume just as cleanly.
+    assert len(before) >= saved
     assert main(["train", "--resume", str(run), "--no-progress"]) == 0
     after = read_scalar_log(run, "return")
     assert [s for s, _ in after] == list(range(1, episodes + 1))

@@ -336,7 +336,7 @@ def test_real_ctrl_c_during_an_agent_call_still_interrupts(tmp_path, capsys):
         os.kill(os.getpid(), signal.SIGINT)
         time.sleep(5)""")
     rc, _, err = run_cli(capsys, "bench", "--tier", "low-v1", "--agents", agent, "--episodes", "1", "--no-progress")
-    assert rc == 130 and err.strip() == "mjnav bench: interrupted"
+    assert (rc, err.strip()) == (130, "mjnav bench: interrupted")
 
 
 def test_plugin_that_exits_while_loading(tmp_path, capsys):
