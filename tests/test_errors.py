@@ -43,3 +43,15 @@ def test_override_changes_spec():
     env = mjnav.make_env("low", seed=0, n_moving=2, lidar={"beams": 64})
     assert env.task.spec.n_moving == 2 and env.task.spec.lidar.beams == 64
     assert env.reset().observation["lidar"].shape == (64,)
+
+
+@pytest.mark.parametrize("overrides,fragment", [
+    ({"features": {"mesas": -1}}, "features.mesas"),
+    ({"features": {"ice_friction": 0.0}}, "features.ice_friction"),
+    ({"features": {"ramp_grade_deg": (10.0, 95.0)}}, "features.ramp_grade_deg"),
+    ({"stuck_time_s": -1.0}, "stuck_time_s"),
+    ({"flat_terrain": 1}, "flat_terrain"),
+])
+def test_bad_v2_terrain_overrides_name_the_field(overrides, fragment):
+    with pytest.raises(MjnavError, match=fragment):
+        mjnav.make_env("low", **overrides)
