@@ -7,7 +7,6 @@ import math
 import mujoco
 import numpy as np
 
-import mjnav
 from mjnav.sim.tiers import TIER_IDS
 
 TIER_NAMES = tuple(TIER_IDS)

@@ -13,6 +13,8 @@ import math
 import numbers
 from typing import TYPE_CHECKING, Mapping
 
+from mjnav.sim.terrain_features import FEATURE_COUNTS
+
 if TYPE_CHECKING:  # annotations only: tiers.py imports this module
     from mjnav.sim.tiers import TierSpec
 
@@ -63,9 +65,7 @@ _FEATURE_PAIR_MAX = {"mesa_height": 0.6, "ridge_height": 0.6, "step_height": 0.6
 
 def _feature_problems(f):
     """Why the terrain features cannot be composed, one message at a time."""
-    counts = ("mesas", "ridges", "steps", "ditches", "craters", "rough_patches", "boulder_fields",
-              "mud_patches", "ice_patches")
-    yield from (_number(getattr(f, c), f"features.{c}", 0, 50, integer=True) for c in counts)
+    yield from (_number(getattr(f, c), f"features.{c}", 0, 50, integer=True) for c in FEATURE_COUNTS)
     yield _number(f.boulders_per_field, "features.boulders_per_field", 0, 200, integer=True)
     yield from (_pair(getattr(f, p), f"features.{p}", 0.0, _FEATURE_PAIR_MAX.get(p, 10.0)) for p in _FEATURE_PAIRS)
     yield from (_number(getattr(f, m), f"features.{m}", 0, 5, above=True)

@@ -76,8 +76,9 @@ class TerrainFeatures:
     @property
     def any(self) -> bool:
         """Whether this composes anything beyond the rolling hills."""
-        return any(getattr(self, f) for f in _FEATURE_COUNTS)
+        return any(getattr(self, f) for f in FEATURE_COUNTS)
 
 
-_FEATURE_COUNTS = ("mesas", "ridges", "steps", "ditches", "craters", "rough_patches", "boulder_fields",
-                   "mud_patches", "ice_patches")
+FEATURE_COUNTS = ("mesas", "ridges", "steps", "ditches", "craters", "rough_patches", "boulder_fields",
+                  "mud_patches", "ice_patches")
+"""The count fields: a spec composes features when any of them is non-zero."""
