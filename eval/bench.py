@@ -33,14 +33,14 @@ from matplotlib.ticker import MaxNLocator
 from tqdm import tqdm
 
 from mjnav import __version__
-from mjnav.agents.registry import PRIVILEGED_NOTES, display_name, is_privileged, load_agent
+from mjnav.agents.registry import PRIVILEGED_NOTES, display_name, is_privileged
 from mjnav.envs.dm import make_env
 from mjnav.errors import MjnavError
 from mjnav.eval import ray_backend
 from mjnav.eval.episodes import benchmark_changed, load_episode_set
 from mjnav.eval.metrics import aggregate
 from mjnav.eval.records import EpisodeRecord
-from mjnav.eval.rollout import DEFAULT_AGENT_STEP_TIMEOUT_S, check_step_timeout, run_episode
+from mjnav.eval.rollout import DEFAULT_AGENT_STEP_TIMEOUT_S, check_step_timeout, load_agent_guarded, run_episode
 from mjnav.io import check_output_path, write_bytes_atomic
 from mjnav.sim.tiers import get_tier
 
@@ -100,19 +100,6 @@ def _init_worker(progress_queue) -> None:
 def _worker_chunk(tier, seeds, fingerprints, agents, agent_step_timeout):
     return run_chunk(tier, seeds, fingerprints, agents, on_episode=lambda: _progress_queue.put(1),
                      agent_step_timeout=agent_step_timeout)
-
-
-def load_agent_guarded(agent: str, tier: str):
-    """``load_agent``, with a plug-in that exits or raises a BaseException while it loads
-    reported as one MjnavError (``load_agent`` itself reports Exceptions)."""
-    try:
-        return load_agent(agent, tier)
-    except (MjnavError, KeyboardInterrupt):
-        raise
-    except SystemExit as e:
-        raise MjnavError(f"agent {agent!r} exited (sys.exit({e.code!r})) while loading for tier {tier!r}") from None
-    except BaseException as e:
-        raise MjnavError(f"agent {agent!r} failed to load for tier {tier!r}: {type(e).__name__}: {e}") from None
 
 
 def check_agent_names(agents: Sequence[str]) -> list[str]:
@@ -211,7 +198,7 @@ def _run_pool(jobs, workers: int, bar) -> list:
             _abort_pool(pool)
             raise MjnavError(f"a bench worker process died ({e}); an agent may have called "
                              "os._exit or crashed the interpreter; run with --workers 1 to see "
-                             "which") from None
+                             "which agent and episode") from None
         except BaseException:
             _abort_pool(pool)
             raise

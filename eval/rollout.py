@@ -19,6 +19,8 @@ import numpy as np
 import torch
 from tensordict import TensorDict
 
+import mjnav.supervisor as supervisor
+from mjnav.agents.registry import load_agent
 from mjnav.errors import MjnavError
 from mjnav.eval.records import PHYSICS_STATS, EpisodeRecord
 from mjnav.tasks.spaces import N_ACTIONS
@@ -192,7 +194,8 @@ class AgentClock:
 def _agent_call(clock: AgentClock, agent: str, where: Callable[[], str], fn: Callable, *args):
     """``clock.call(fn, *args)``; anything the agent raises, exit included, becomes one MjnavError."""
     try:
-        return clock.call(fn, *args)
+        with supervisor.agent_call():
+            return clock.call(fn, *args)
     except BaseException as e:
         if clock.outer_fired or (isinstance(e, KeyboardInterrupt) and clock.interrupted):
             raise  # someone else's timer handler, or a real Ctrl-C: not the agent's doing
@@ -252,22 +255,26 @@ def run_episode(env, policy: Callable, agent_name: str = "policy", on_step: Opti
         return f"{spec.id} world seed {world.seed} at step {task.step_count}"
 
     total = 0.0
-    with AgentClock(step_timeout) as clock, torch.no_grad():
-        if hasattr(policy, "reset_episode"):
-            _agent_call(clock, agent_name, lambda: f"{spec.id} world seed {world.seed} in reset_episode",
-                        policy.reset_episode, {"static_map": world.static_map, "spec": spec, "world": world})
-        if on_step is not None:
-            on_step(env, timestep)
-        while not timestep.last():
-            td = _agent_call(clock, agent_name, where, policy, observation_tensordict(timestep.observation))
-            try:
-                action = action_from_tensordict(td, agent_name)
-            except MjnavError as e:
-                raise MjnavError(f"{e} ({where()})") from None
-            timestep = env.step(action)
-            total += float(timestep.reward)
+    supervisor.doing(f"running agent {agent_name!r} on {spec.id} world seed {world.seed}")
+    try:
+        with AgentClock(step_timeout) as clock, torch.no_grad():
+            if hasattr(policy, "reset_episode"):
+                _agent_call(clock, agent_name, lambda: f"{spec.id} world seed {world.seed} in reset_episode",
+                            policy.reset_episode, {"static_map": world.static_map, "spec": spec, "world": world})
             if on_step is not None:
                 on_step(env, timestep)
+            while not timestep.last():
+                td = _agent_call(clock, agent_name, where, policy, observation_tensordict(timestep.observation))
+                try:
+                    action = action_from_tensordict(td, agent_name)
+                except MjnavError as e:
+                    raise MjnavError(f"{e} ({where()})") from None
+                timestep = env.step(action)
+                total += float(timestep.reward)
+                if on_step is not None:
+                    on_step(env, timestep)
+    finally:
+        supervisor.doing(None)
     stats = task.episode_stats
     return EpisodeRecord(
         tier=spec.name, tier_version=spec.version, world_seed=world.seed, agent=agent_name,
@@ -276,3 +283,20 @@ def run_episode(env, policy: Callable, agent_name: str = "policy", on_step: Opti
         straight_line=float(math.hypot(*(world.goal - world.start[:2]))), episode_return=total,
         **{name: float(stats[name]) for name in PHYSICS_STATS},
     )
+
+
+def load_agent_guarded(agent: str, tier: str):
+    """``load_agent``, with a plug-in that exits or raises a BaseException while it loads
+    reported as one MjnavError (``load_agent`` itself reports Exceptions)."""
+    supervisor.doing(f"loading agent {agent!r} for tier {tier!r}")
+    try:
+        with supervisor.agent_call():
+            return load_agent(agent, tier)
+    except (MjnavError, KeyboardInterrupt):
+        raise
+    except SystemExit as e:
+        raise MjnavError(f"agent {agent!r} exited (sys.exit({e.code!r})) while loading for tier {tier!r}") from None
+    except BaseException as e:
+        raise MjnavError(f"agent {agent!r} failed to load for tier {tier!r}: {type(e).__name__}: {e}") from None
+    finally:
+        supervisor.doing(None)

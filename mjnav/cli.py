@@ -15,6 +15,7 @@ import importlib
 import os
 import sys
 
+import mjnav.supervisor as supervisor
 from mjnav.errors import MjnavError
 
 COMMANDS = ("bench", "train", "render", "perf", "episodes")
@@ -98,5 +99,14 @@ def main(argv=None) -> int:
         return 130
 
 
+def entry(argv=None) -> int:
+    """The ``mjnav`` console script: :func:`main` in a child process that
+    :mod:`mjnav.supervisor` watches, so that an agent's ``os._exit`` or a crash is one
+    line too (``MJNAV_SUPERVISE=0``: in this process)."""
+    argv = sys.argv[1:] if argv is None else list(argv)
+    command = f"mjnav {argv[0]}" if argv and argv[0] in COMMANDS else "mjnav"
+    return supervisor.run(main, argv, command)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(entry())

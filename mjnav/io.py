@@ -13,10 +13,12 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import tempfile
 from pathlib import Path
 from typing import Iterable, Optional
 
+import mjnav.supervisor as supervisor
 from mjnav.errors import MjnavError
 
 
@@ -89,7 +91,7 @@ def write_bytes_atomic(path, data: bytes, flag: Optional[str] = None) -> Path:
     the path.
     """
     path = Path(path)
-    tmp = None
+    tmp = tmp_name = None
     try:
         try:
             path.parent.mkdir(parents=True, exist_ok=True)
@@ -98,6 +100,8 @@ def write_bytes_atomic(path, data: bytes, flag: Optional[str] = None) -> Path:
             raise MjnavError(f"cannot write {_describe(flag, path)}: cannot create directory "
                              f"{str(path.parent)!r} ({e.strerror or e}{in_the_way})") from None
         fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+        tmp_name = tmp
+        supervisor.temp_file(tmp)  # removed by the supervisor if this process dies
         with os.fdopen(fd, "wb") as f:
             try:
                 os.fchmod(f.fileno(), default_file_mode())
@@ -116,9 +120,33 @@ def write_bytes_atomic(path, data: bytes, flag: Optional[str] = None) -> Path:
                 os.unlink(tmp)
             except FileNotFoundError:
                 pass
+        if tmp_name is not None:
+            supervisor.temp_file(tmp_name, open_=False)
     return path
 
 
 def write_json_atomic(path, obj, flag: Optional[str] = None) -> Path:
     """JSON-encode ``obj`` and write it atomically (see :func:`write_bytes_atomic`)."""
     return write_bytes_atomic(path, (json.dumps(obj, indent=2, sort_keys=True) + "\n").encode(), flag)
+
+
+_TEMP_NAME = re.compile(r"\.(?P<target>.+)\.[a-z0-9_]{8}")
+"""The name :func:`write_bytes_atomic` gives its temp file: ``.<name>.`` and mkstemp's 8 characters."""
+
+
+def remove_stale_temp_files(folder) -> list[Path]:
+    """Remove the temp files that :func:`write_bytes_atomic` left in ``folder`` when its
+    process was killed outright (``kill -9``: nothing could clean up); the removed paths.
+
+    Only for a folder that one process writes at a time, such as a run directory being
+    resumed: a live writer's temp file looks the same."""
+    removed = []
+    for entry in sorted(Path(folder).glob(".*")):
+        if entry.is_file() and _TEMP_NAME.fullmatch(entry.name):
+            try:
+                entry.unlink()
+            except OSError:
+                continue
+            removed.append(entry)
+    return removed
+

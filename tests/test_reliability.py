@@ -331,12 +331,7 @@ def test_agent_raising_keyboard_interrupt_itself_is_an_error(tmp_path, capsys):
     one_line_error(rc, err, "KeyboardInterrupt")
 
 
-def test_real_ctrl_c_during_an_agent_call_still_interrupts(tmp_path, capsys):
-    agent = plugin(tmp_path, "ctrl_c", """\
-        os.kill(os.getpid(), signal.SIGINT)
-        time.sleep(5)""")
-    rc, _, err = run_cli(capsys, "bench", "--tier", "low-v1", "--agents", agent, "--episodes", "1", "--no-progress")
-    assert (rc, err.strip()) == (130, "mjnav bench: interrupted")
+# A real Ctrl-C, os._exit and crashes: tests/test_supervisor.py, through the real command line.
 
 
 def test_plugin_that_exits_while_loading(tmp_path, capsys):

@@ -76,6 +76,16 @@ def test_resume_accepts_the_runs_own_tier(tmp_path):
     assert [s for s, _ in read_scalar_log(run, "return")] == [1, 2]
 
 
+def test_resume_removes_temp_files_a_kill_9_left_and_nothing_else(tmp_path):
+    run = train(DQNConfig(episodes=1, **TINY), out_dir=tmp_path / "run", progress=False)
+    stale = [run / "checkpoint" / ".last.pt.k2_9xq0a", run / ".config.json.abcd1234"]
+    kept = [run / "checkpoint" / ".notes", run / ".last.pt.too-long-to-be-ours"]
+    for path in stale + kept:
+        path.write_bytes(b"partial")
+    assert main(["train", "--resume", str(run), "--episodes", "2", "--no-progress"]) == 0
+    assert [p.exists() for p in stale + kept] == [False, False, True, True]
+
+
 def test_resume_with_the_qlearning_agent_is_refused(tmp_path, capsys):
     run = train(DQNConfig(episodes=1, **TINY), out_dir=tmp_path / "run", progress=False)
     assert main(["train", "--agent", "qlearning", "--resume", str(run)]) == 2

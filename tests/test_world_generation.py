@@ -172,7 +172,8 @@ def test_grid_graph_matches_reference_on_random_grids(shape):
 def test_grid_graph_matches_reference_on_world_maps(maps):
     for m in maps:
         for radius in (0.0, 0.3, 0.9):
-            got, want = planning._grid_graph(m.free(radius), m.cell_size), reference_grid_graph(m.free(radius), m.cell_size)
+            got = planning._grid_graph(m.free(radius), m.cell_size)
+            want = reference_grid_graph(m.free(radius), m.cell_size)
             for part in ("data", "indices", "indptr"):
                 assert same_bits(getattr(got, part), getattr(want, part))
 
@@ -193,7 +194,8 @@ def test_string_pull_and_paths_match_reference(maps):
     for m in maps:
         free = np.argwhere(m.clearance > 0.3)
         for _ in range(4):
-            start, goal = m.cell_to_world(*free[rng.integers(len(free))]), m.cell_to_world(*free[rng.integers(len(free))])
+            start = m.cell_to_world(*free[rng.integers(len(free))])
+            goal = m.cell_to_world(*free[rng.integers(len(free))])
             dist, pred = planning.distance_field(m, start, 0.3)
             gr, gc = m.world_to_cell(goal)
             if not np.isfinite(dist[gr, gc]):

@@ -12,7 +12,7 @@ from __future__ import annotations
 from mjnav.commands.video_options import held_out_world_seeds
 from mjnav.envs.dm import check_seed, make_env
 from mjnav.errors import MjnavError
-from mjnav.eval.bench import load_agent_guarded
+from mjnav.eval.rollout import load_agent_guarded
 from mjnav.eval.episodes import load_episode_set
 from mjnav.eval.rollout import DEFAULT_AGENT_STEP_TIMEOUT_S, check_step_timeout
 from mjnav.sim.tiers import TIERS, resolve_tier

@@ -19,6 +19,7 @@ from typing import Callable, Optional
 import imageio_ffmpeg
 from tqdm import tqdm
 
+import mjnav.supervisor as supervisor
 from mjnav.errors import MjnavError
 from mjnav.eval.rollout import DEFAULT_AGENT_STEP_TIMEOUT_S, run_episode
 from mjnav.io import check_output_path, default_file_mode
@@ -113,6 +114,7 @@ class EpisodeVideo:
                 os.replace(self._tmp, self.path)
             except (OSError, RuntimeError) as e:
                 raise self._write_error(e) from None
+            supervisor.temp_file(self._tmp, open_=False)
             self._tmp = None
         finally:
             self._cleanup()
@@ -162,6 +164,7 @@ class EpisodeVideo:
             self._cleanup()
             raise MjnavError(f"cannot write in {str(self.path.parent)!r}: {e.strerror or e}") from e
         self._tmp = Path(tmp)
+        supervisor.temp_file(self._tmp)  # removed by the supervisor if this process dies
         # macro_block_size=2: frame sizes are even, so ffmpeg keeps them as they are (16 would resize).
         self._writer = imageio_ffmpeg.write_frames(
             str(self._tmp), self._frame_size, fps=float(self.fps), codec="libx264", quality=7,
@@ -182,6 +185,7 @@ class EpisodeVideo:
             self._writer = None
         if self._tmp is not None:
             self._tmp.unlink(missing_ok=True)
+            supervisor.temp_file(self._tmp, open_=False)
             self._tmp = None
         if self._renderer is not None:
             self._renderer.close()

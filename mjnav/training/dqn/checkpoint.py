@@ -22,7 +22,7 @@ import torch
 
 from mjnav.agents.dqn import WEIGHTS_FORMAT, q_network_of
 from mjnav.errors import MjnavError
-from mjnav.io import write_bytes_atomic
+from mjnav.io import remove_stale_temp_files, write_bytes_atomic
 from mjnav.training.dqn.config import DQNConfig
 from mjnav.training.dqn.factories import DQNParts
 
@@ -156,6 +156,8 @@ def open_run(cfg: "DQNConfig | None", out_dir, resume, episodes: "int | None") -
     if resume is not None:
         run_dir = Path(resume)
         ckpt = load_checkpoint(run_dir / "checkpoint" / "last.pt")
+        for folder in (run_dir, run_dir / "checkpoint"):  # left by a kill -9 during a write
+            remove_stale_temp_files(folder)
         cfg = DQNConfig.from_dict(ckpt["config"])
         if episodes is not None:
             cfg = dataclasses.replace(cfg, episodes=int(episodes))

@@ -1,0 +1,229 @@
+"""The ``mjnav`` command runs in a child process watched by a small parent.
+
+Nothing a command runs can then end mjnav silently. An agent (or a library) that
+calls ``os._exit``, or crashes the interpreter (SIGSEGV, SIGABRT, ...), takes only
+the child with it; the parent, which imported nothing but this module and the
+CLI's argument code, reports it in one line and exits 2. A child killed from
+outside (SIGKILL from the out-of-memory killer) is reported too. In every such
+case the parent removes the temporary files the child had open for atomic writes
+(a video's ``.partial.mp4``, a checkpoint's temp file), which the child could not.
+
+How the two talk: one shared anonymous page (``mmap``), written only by the child.
+It holds a done flag with the child's exit status (set once the command returned),
+what the child is doing (``doing``: "agent 'x' on low-v2 world seed 7", set by the
+rollout per episode), whether it is inside an agent call at this moment (one byte,
+set around each call), and the temporary files it has open. The parent reads it
+after the child has ended.
+
+Signals: the parent forwards SIGINT, SIGTERM, SIGHUP and SIGQUIT to the child, so
+``kill -INT <pid>`` behaves as before. A Ctrl-C at a terminal reaches both
+processes (the terminal signals the whole process group), so the child takes the
+second SIGINT of a pair that arrives within half a second as the same Ctrl-C. If
+the parent dies, the kernel sends the child SIGKILL (Linux), so ``kill -9 <pid>``
+ends the whole command, as it did before.
+
+``MJNAV_SUPERVISE=0`` runs the command in this process instead (for a debugger);
+so does a platform without ``os.fork``. In-process callers of ``mjnav.cli.main``
+(the tests) are not supervised.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import mmap
+import os
+import signal
+import struct
+import sys
+import time
+from typing import Callable, Iterator, Optional
+
+PAGE = 8192
+_HEAD = struct.Struct("<BBiII")  # done, in_agent_call, exit status, len(doing), len(temp files)
+_DOING_MAX = 1024
+_TEMPS_AT = _HEAD.size + _DOING_MAX
+FORWARDED = tuple(getattr(signal, name) for name in ("SIGINT", "SIGTERM", "SIGHUP", "SIGQUIT") if hasattr(signal, name))
+CRASHES = tuple(getattr(signal, name) for name in ("SIGSEGV", "SIGABRT", "SIGBUS", "SIGFPE", "SIGILL", "SIGSYS")
+                if hasattr(signal, name))
+"""Signals by which a process crashes on its own, as against being killed from outside."""
+SAME_CTRL_C_S = 0.5
+
+_board: Optional[mmap.mmap] = None  # in the supervised child only
+_owner = 0  # the child's pid: a process it forks does not write the page
+_temps: list[str] = []
+_last_sigint = -1.0
+
+
+def enabled() -> bool:
+    """Whether ``run`` will supervise: ``os.fork`` exists and ``MJNAV_SUPERVISE`` is not 0."""
+    return hasattr(os, "fork") and os.environ.get("MJNAV_SUPERVISE", "1").strip().lower() not in ("0", "off", "false")
+
+
+def _writable() -> bool:
+    return _board is not None and os.getpid() == _owner
+
+
+def doing(text: Optional[str]) -> None:
+    """Note what the command is doing now (shown if the process ends abruptly); None: nothing in particular."""
+    if not _writable():
+        return
+    data = (text or "").encode("utf-8", "replace")[:_DOING_MAX]
+    _board[_HEAD.size:_HEAD.size + len(data)] = data
+    _set_head(doing_len=len(data), in_agent=0)
+
+
+@contextlib.contextmanager
+def agent_call() -> Iterator[None]:
+    """Mark the lines inside as an agent's call (one byte written on entry and on exit)."""
+    if not _writable():
+        yield
+        return
+    _board[1] = 1
+    try:
+        yield
+    finally:
+        _board[1] = 0
+
+
+def temp_file(path, open_: bool = True) -> None:
+    """Register (``open_``) or unregister a temporary file the parent must remove if the child dies."""
+    if not _writable():
+        return
+    path = os.path.abspath(os.fspath(path))
+    if open_:
+        _temps.append(path)
+    elif path in _temps:
+        _temps.remove(path)
+    data = "\0".join(_temps).encode("utf-8", "surrogateescape")
+    if _TEMPS_AT + len(data) > PAGE:  # too many at once to list: keep the first ones
+        data = data[:PAGE - _TEMPS_AT].rsplit(b"\0", 1)[0]
+    _board[_TEMPS_AT:_TEMPS_AT + len(data)] = data
+    _set_head(temps_len=len(data))
+
+
+_FIELDS = ("done", "in_agent", "status", "doing_len", "temps_len")
+
+
+def _set_head(**changes) -> None:
+    fields = dict(zip(_FIELDS, _HEAD.unpack_from(_board, 0)), **changes)
+    _HEAD.pack_into(_board, 0, *(fields[name] for name in _FIELDS))
+
+
+def _exit_status(code) -> int:
+    """The status ``sys.exit(code)`` ends the process with."""
+    if code is None:
+        return 0
+    if isinstance(code, int) and not isinstance(code, bool):
+        return code & 0xFF
+    return 1
+
+
+def _interrupt_once(signum, frame) -> None:
+    """SIGINT: KeyboardInterrupt, except for the terminal's copy of a Ctrl-C already taken."""
+    global _last_sigint
+    now = time.monotonic()
+    if _last_sigint >= 0 and now - _last_sigint < SAME_CTRL_C_S:
+        return
+    _last_sigint = now
+    raise KeyboardInterrupt
+
+
+def _die_with_parent(parent: int) -> None:
+    if sys.platform.startswith("linux"):
+        with contextlib.suppress(Exception):
+            import ctypes
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(1, int(signal.SIGKILL), 0, 0, 0)  # PR_SET_PDEATHSIG
+    if os.getppid() != parent:  # it died before the request took effect
+        os._exit(1)
+
+
+def _child(board: mmap.mmap, parent: int, main: Callable, argv) -> None:
+    global _board, _owner
+    _board, _owner = board, os.getpid()
+    _die_with_parent(parent)
+    for signum in FORWARDED:
+        signal.signal(signum, _interrupt_once if signum == signal.SIGINT else signal.SIG_DFL)
+    try:
+        rc = main(argv)
+    except SystemExit as e:
+        _set_head(done=1, status=_exit_status(e.code))
+        raise
+    except BaseException:
+        _set_head(done=1, status=1)
+        raise
+    _set_head(done=1, status=_exit_status(rc))
+    sys.exit(rc)
+
+
+def run(main: Callable, argv=None, command: str = "mjnav") -> int:
+    """``main(argv)`` in a supervised child; its exit status, or 2 with one line on stderr
+    if it ended without finishing (see the module docstring). Without :func:`enabled`,
+    ``main(argv)`` here."""
+    if not enabled():
+        return main(argv)
+    board = mmap.mmap(-1, PAGE)
+    sys.stdout.flush()
+    sys.stderr.flush()
+    parent = os.getpid()
+    pid = os.fork()
+    if pid == 0:
+        _child(board, parent, main, argv)  # never returns: it ends in sys.exit or an exception
+
+    def forward(signum, frame):
+        with contextlib.suppress(ProcessLookupError):
+            os.kill(pid, signum)
+
+    previous = {signum: signal.signal(signum, forward) for signum in FORWARDED}
+    try:
+        _, status = os.waitpid(pid, 0)  # retried after each forwarded signal (PEP 475)
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
+    return _verdict(board, status, command)
+
+
+def _read(board: mmap.mmap):
+    done, in_agent, code, doing_len, temps_len = _HEAD.unpack_from(board, 0)
+    text = bytes(board[_HEAD.size:_HEAD.size + doing_len]).decode("utf-8", "replace")
+    temps = [p for p in bytes(board[_TEMPS_AT:_TEMPS_AT + temps_len]).decode("utf-8", "surrogateescape").split("\0")
+             if p]
+    return bool(done), bool(in_agent), code, text, temps
+
+
+def _verdict(board: mmap.mmap, status: int, command: str) -> int:
+    done, in_agent, code, text, temps = _read(board)
+    if done:  # the command returned; whatever happened in the interpreter's teardown after it does not count
+        return code
+    for path in temps:
+        with contextlib.suppress(OSError):
+            os.unlink(path)
+    where = f" while {text}" if text else ""
+    culprit = "the agent's call" if in_agent else "mjnav"
+    if os.WIFSIGNALED(status):
+        signum = os.WTERMSIG(status)
+        name = signal.Signals(signum).name if signum in signal.Signals._value2member_map_ else str(signum)
+        if signum in CRASHES:
+            _say(command, f"the process crashed ({name}) in {culprit}{where}; an agent or a library it calls "
+                          "failed in native code")
+            return 2
+        if signum == getattr(signal, "SIGKILL", None):
+            _say(command, f"the process was killed (SIGKILL){where}; out of memory, or killed from outside",
+                 error=False)
+            return 128 + signum
+        # Killed from outside by a signal we forwarded (or another one): end the same way.
+        signal.signal(signum, signal.SIG_DFL)
+        os.kill(os.getpid(), signum)
+        return 128 + signum
+    exit_code = os.WEXITSTATUS(status) if os.WIFEXITED(status) else 1
+    if in_agent:
+        _say(command, f"the agent's call ended the process (os._exit({exit_code}) or an exit from native "
+                      f"code){where}; an agent must return an action")
+    else:
+        _say(command, f"the process ended with status {exit_code} before the command finished{where} "
+                      "(os._exit, or an exit from native code)")
+    return 2
+
+
+def _say(command: str, message: str, error: bool = True) -> None:
+    print(f"{command}: {'error: ' if error else ''}{' '.join(message.split())}", file=sys.stderr)
