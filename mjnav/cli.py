@@ -94,8 +94,9 @@ def main(argv=None) -> int:
         return int(modules[args.command].run(args) or 0)
     except MjnavError as e:
         return _error(f"mjnav {args.command}", str(e))
-    except KeyboardInterrupt:
-        print(f"mjnav {args.command}: interrupted", file=sys.stderr)
+    except KeyboardInterrupt as e:  # a real Ctrl-C (an agent's own KeyboardInterrupt is an MjnavError)
+        detail = f"; {' '.join(str(e).split())}" if str(e) else ""
+        print(f"mjnav {args.command}: interrupted{detail}", file=sys.stderr)
         return 130
 
 

@@ -118,14 +118,22 @@ def _exit_status(code) -> int:
     return 1
 
 
-def _interrupt_once(signum, frame) -> None:
-    """SIGINT: KeyboardInterrupt, except for the terminal's copy of a Ctrl-C already taken."""
+def repeated_sigint() -> bool:
+    """Whether the SIGINT being handled is a copy of one taken less than SAME_CTRL_C_S ago
+    (a terminal's Ctrl-C reaches both of mjnav's processes, and the parent forwards its
+    copy); otherwise notes this one's time. For SIGINT handlers of the command's own."""
     global _last_sigint
     now = time.monotonic()
     if _last_sigint >= 0 and now - _last_sigint < SAME_CTRL_C_S:
-        return
+        return True
     _last_sigint = now
-    raise KeyboardInterrupt
+    return False
+
+
+def _interrupt_once(signum, frame) -> None:
+    """SIGINT: KeyboardInterrupt, except for the terminal's copy of a Ctrl-C already taken."""
+    if not repeated_sigint():
+        raise KeyboardInterrupt
 
 
 def _die_with_parent(parent: int) -> None:

@@ -3,11 +3,16 @@
 from __future__ import annotations
 
 import dataclasses
+import os
+import signal
+import subprocess
+import sys
+import time
 
 import pytest
 
 from mjnav.cli import main
-from mjnav.training.dqn import DQNConfig, read_scalar_log, train
+from mjnav.training.dqn import DQNConfig, load_checkpoint, read_scalar_log, train
 
 TINY = dict(tier="low", max_steps=10, num_envs=2, frames_per_batch=4, batch_size=4, learning_starts=0,
             checkpoint_every=50, eval_episodes=0, collector="sync", compile=False, seed=1)
@@ -103,3 +108,35 @@ def test_a_resumed_synchronous_run_logs_exactly_what_the_uninterrupted_run_logs(
     train(resume=split, episodes=5, progress=False)
     for name in ("return", "length", "frames", "success", "collision", "epsilon"):
         assert read_scalar_log(whole, name) == read_scalar_log(split, name), name
+
+
+@pytest.mark.parametrize("collector, presses", [("sync", 1), pytest.param("async", 1, marks=pytest.mark.slow),
+                                                pytest.param("async", 2, marks=pytest.mark.slow)])
+def test_ctrl_c_stops_a_run_checkpointed_and_a_second_one_at_once(tmp_path, collector, presses):
+    """A terminal's Ctrl-C (SIGINT to the whole process group, collector workers
+    included): the first one ends the run after its batch with a checkpoint of every
+    logged episode; a second one interrupts at once. Either way the run resumes with
+    each episode logged once."""
+    run = tmp_path / "run"
+    flags = [f for f in FLAGS if f not in ("--collector", "sync")]
+    proc = subprocess.Popen([sys.executable, "-m", "mjnav.cli", "train", *flags, "--episodes", "400",
+                             "--max-steps", "30", "--collector", collector, "--out", str(run)],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, start_new_session=True,
+                            env={**os.environ, "MUJOCO_GL": "egl"})
+    log = run / "log" / "dqn" / "scalars" / "return.csv"
+    deadline = time.time() + 180
+    while not (log.is_file() and len(log.read_text().splitlines()) >= 10):
+        assert proc.poll() is None and time.time() < deadline, proc.communicate()
+        time.sleep(0.1)
+    for k in range(presses):
+        time.sleep(0.6 * k)  # more than the half second within which two SIGINTs count as one Ctrl-C
+        os.killpg(proc.pid, signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130 and err.startswith("mjnav train: interrupted") and err.count("\n") == 1, err
+    logged = [s for s, _ in read_scalar_log(run, "return")]
+    if presses == 1:
+        assert "checkpointed; continue with mjnav train --resume" in err
+        assert load_checkpoint(run / "checkpoint" / "last.pt")["counters"]["episodes"] == len(logged)
+    total = len(logged) + 3
+    assert main(["train", "--resume", str(run), "--episodes", str(total), "--no-progress"]) == 0
+    assert [s for s, _ in read_scalar_log(run, "return")] == list(range(1, total + 1))

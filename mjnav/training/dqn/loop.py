@@ -32,6 +32,7 @@ from mjnav.training.dqn.curves import plot_curve
 from mjnav.training.dqn.factories import DQNParts, make_collector, make_parts
 from mjnav.training.dqn.logs import make_logger, truncate_scalar_logs
 from mjnav.training.dqn.validation import Validator
+from mjnav.training.stopping import StopOnCtrlC, sigint_ignored
 
 
 def train(cfg: DQNConfig | None = None, out_dir: "str | Path | None" = None, resume: "str | Path | None" = None,
@@ -71,7 +72,8 @@ def train(cfg: DQNConfig | None = None, out_dir: "str | Path | None" = None, res
     # An async or Ray collector copies the policy when it is built, and acts with that
     # copy until the first weight push: give it the epsilon the run has reached.
     parts.exploration.eps.fill_(epsilon_after(state.episodes, cfg))
-    collector = make_collector(cfg, parts, frames=state.frames)
+    with sigint_ignored():  # its worker processes leave Ctrl-C to this loop
+        collector = make_collector(cfg, parts, frames=state.frames)
     if torch_rng is not None:
         # Building a collector draws random numbers (a probe of the policy), as it did
         # at the start of the run: restore the stream as the checkpoint left it.
@@ -85,56 +87,58 @@ def train(cfg: DQNConfig | None = None, out_dir: "str | Path | None" = None, res
                unit="ep", dynamic_ncols=True, desc=f"dqn {cfg.tier}")
     postfix = {}
     warm = None  # (time, frames) once the learner has run: the steady state starts there
-    try:
-        done_training = state.episodes >= cfg.episodes
-        iterator = iter(collector)
-        while not done_training:
-            parts.exploration.eps.fill_(epsilon_after(state.episodes, cfg))
-            t0 = time.perf_counter()
-            batch = next(iterator).reshape(cfg.num_envs, -1)  # (world, time)
-            timing["collect"] += time.perf_counter() - t0
-            frames = batch.numel()
-            state.frames += frames
-            eval_due, ckpt_due = counter.count(batch["next"], state, float(parts.exploration.eps), logger, bar)
-            parts.buffer.extend(parts.preprocessing(batch))
-            t0 = time.perf_counter()
-            if len(parts.buffer) >= max(cfg.learning_starts, cfg.batch_size):
-                state.update_credit += cfg.utd_ratio * frames
-                n_updates = int(state.update_credit)
-                state.update_credit -= n_updates
-                postfix["loss"] = f"{_learn(parts, state, n_updates):.3g}"
-                if warm is None:  # the first updates (and the compile) are done
-                    warm = (time.perf_counter(), state.frames)
-            timing["learner"] += time.perf_counter() - t0
-            if cfg.collector in ("async", "ray"):
-                # The workers' next batches act with these weights and this epsilon.
-                t0 = time.perf_counter()
-                parts.exploration.eps.fill_(epsilon_after(state.episodes, cfg))
-                collector.update_policy_weights_()
-                timing["weight_push"] += time.perf_counter() - t0
-            if state.history["returns"]:
-                postfix["eps"] = f"{float(parts.exploration.eps):.3f}"
-                postfix["R100"] = f"{np.mean(state.history['returns'][-100:]):.1f}"
-                postfix["SR100"] = f"{np.mean(state.history['successes'][-100:]):.2f}"
+    with StopOnCtrlC() as ctrl_c:  # the first Ctrl-C stops after this batch, checkpointed
+        try:
             done_training = state.episodes >= cfg.episodes
-            if eval_due and validator is not None:
+            iterator = iter(collector)
+            while not done_training:
+                parts.exploration.eps.fill_(epsilon_after(state.episodes, cfg))
                 t0 = time.perf_counter()
-                _validate(validator, cfg, parts, state, logger, run_dir, postfix)
-                timing["validation"] += time.perf_counter() - t0
-            stop = ((stop_after_frames is not None and state.frames - start_frames >= stop_after_frames)
-                    or (time_limit_s is not None and time.perf_counter() - wall_start >= time_limit_s))
-            if ckpt_due or done_training or stop:
+                batch = next(iterator).reshape(cfg.num_envs, -1)  # (world, time)
+                timing["collect"] += time.perf_counter() - t0
+                frames = batch.numel()
+                state.frames += frames
+                eval_due, ckpt_due = counter.count(batch["next"], state, float(parts.exploration.eps), logger, bar)
+                parts.buffer.extend(parts.preprocessing(batch))
                 t0 = time.perf_counter()
-                state.wall_s = wall_base + (t0 - wall_start)
-                save_atomic(trainer_state(cfg, parts, state), run_dir / "checkpoint" / "last.pt")
-                plot_curve(state.history, run_dir / "curve.png", title=f"DQN on {cfg.tier} (seed {cfg.seed})")
-                timing["other"] += time.perf_counter() - t0
-            bar.set_postfix(postfix, refresh=False)
-            if stop:
-                break
-    finally:
-        bar.close()
-        collector.shutdown()
+                if len(parts.buffer) >= max(cfg.learning_starts, cfg.batch_size):
+                    state.update_credit += cfg.utd_ratio * frames
+                    n_updates = int(state.update_credit)
+                    state.update_credit -= n_updates
+                    postfix["loss"] = f"{_learn(parts, state, n_updates):.3g}"
+                    if warm is None:  # the first updates (and the compile) are done
+                        warm = (time.perf_counter(), state.frames)
+                timing["learner"] += time.perf_counter() - t0
+                if cfg.collector in ("async", "ray"):
+                    # The workers' next batches act with these weights and this epsilon.
+                    t0 = time.perf_counter()
+                    parts.exploration.eps.fill_(epsilon_after(state.episodes, cfg))
+                    collector.update_policy_weights_()
+                    timing["weight_push"] += time.perf_counter() - t0
+                if state.history["returns"]:
+                    postfix["eps"] = f"{float(parts.exploration.eps):.3f}"
+                    postfix["R100"] = f"{np.mean(state.history['returns'][-100:]):.1f}"
+                    postfix["SR100"] = f"{np.mean(state.history['successes'][-100:]):.2f}"
+                done_training = state.episodes >= cfg.episodes
+                if eval_due and validator is not None:
+                    t0 = time.perf_counter()
+                    _validate(validator, cfg, parts, state, logger, run_dir, postfix)
+                    timing["validation"] += time.perf_counter() - t0
+                stop = ((stop_after_frames is not None and state.frames - start_frames >= stop_after_frames)
+                        or (time_limit_s is not None and time.perf_counter() - wall_start >= time_limit_s)
+                        or ctrl_c.requested)
+                if ckpt_due or done_training or stop:
+                    t0 = time.perf_counter()
+                    state.wall_s = wall_base + (t0 - wall_start)
+                    save_atomic(trainer_state(cfg, parts, state), run_dir / "checkpoint" / "last.pt")
+                    plot_curve(state.history, run_dir / "curve.png", title=f"DQN on {cfg.tier} (seed {cfg.seed})")
+                    timing["other"] += time.perf_counter() - t0
+                bar.set_postfix(postfix, refresh=False)
+                if stop:
+                    break
+        finally:
+            bar.close()
+            collector.shutdown()
     end = time.perf_counter()
     wall = end - wall_start
     returns = state.history["returns"]
@@ -152,6 +156,9 @@ def train(cfg: DQNConfig | None = None, out_dir: "str | Path | None" = None, res
     })
     if progress:
         print(f"dqn: {state.episodes} episodes, {state.frames} frames, {wall:.0f} s this call; run in {run_dir}")
+    if ctrl_c.requested and state.episodes < cfg.episodes:
+        raise KeyboardInterrupt(f"stopped after episode {state.episodes}, checkpointed; continue with "
+                                f"mjnav train --resume {run_dir}")
     return run_dir
 
 
