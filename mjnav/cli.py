@@ -94,6 +94,9 @@ def main(argv=None) -> int:
         return int(modules[args.command].run(args) or 0)
     except MjnavError as e:
         return _error(f"mjnav {args.command}", str(e))
+    except BrokenPipeError:  # the reader of stdout went away (``mjnav bench | head``): stop quietly, as Unix tools do
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # so the exit's flush cannot fail again
+        return 128 + 13  # as if ended by SIGPIPE
     except KeyboardInterrupt as e:  # a real Ctrl-C (an agent's own KeyboardInterrupt is an MjnavError)
         detail = f"; {' '.join(str(e).split())}" if str(e) else ""
         print(f"mjnav {args.command}: interrupted{detail}", file=sys.stderr)

@@ -1,8 +1,9 @@
-"""Shared helpers for the tier battery."""
+"""Shared helpers for the tier battery and the reliability tests."""
 
 from __future__ import annotations
 
 import math
+import textwrap
 
 import mujoco
 import numpy as np
@@ -41,3 +42,29 @@ def place_box(env, slot: int, x: float, y: float, half: float):
     model.geom_quat[gid] = [1, 0, 0, 0]
     model.geom_rbound[gid] = float(np.linalg.norm(model.geom_size[gid]))
     model.geom_aabb[gid, 3:] = model.geom_size[gid]
+
+
+def plugin(tmp_path, name: str, body: str, on_load: str = "") -> str:
+    """Write a plug-in agent ``make_policy`` (``NAME.py`` in ``tmp_path``) whose step runs
+    ``body`` (``td`` in, ``td`` out; ``self.steps`` counts the calls) and whose factory
+    runs ``on_load`` first; its ``PATH:make_policy`` name."""
+    path = tmp_path / f"{name}.py"
+    path.write_text(textwrap.dedent("""\
+        import ctypes, os, signal, sys, time
+        import torch
+
+        class Policy:
+            steps = 0
+
+            def __call__(self, td):
+                self.steps += 1
+        {body}
+                return td
+
+        def make_policy():
+        {on_load}
+            return Policy()
+        """).format(body=textwrap.indent(textwrap.dedent(body), " " * 8),
+                    on_load=textwrap.indent(textwrap.dedent(on_load), " " * 4) or "    pass"))
+    return f"{path}:make_policy"
+

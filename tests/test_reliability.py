@@ -16,7 +16,6 @@ import signal
 import subprocess
 import sys
 import tempfile
-import textwrap
 import threading
 import time
 from pathlib import Path
@@ -38,6 +37,7 @@ from mjnav.eval.rollout import action_from_tensordict, run_episode
 from mjnav.io import check_output_path, default_file_mode, write_bytes_atomic, write_json_atomic
 from mjnav.sim import spec_checks, tiers, world
 from mjnav.tools.video import record_episode_video
+from tests.helpers import plugin
 
 ROOT = Path(__file__).resolve().parent.parent
 W, H = 160, 120
@@ -54,27 +54,6 @@ def one_line_error(rc, err, *fragments):
     assert err.count("\n") == 1 and "Traceback" not in err, err
     for fragment in fragments:
         assert fragment in err, err
-
-
-def plugin(tmp_path, name: str, body: str) -> str:
-    """Write a plug-in agent ``make_policy`` whose step is ``body`` (``td`` in, ``td`` out)."""
-    path = tmp_path / f"{name}.py"
-    path.write_text(textwrap.dedent("""\
-        import os, signal, sys, time
-        import torch
-
-        class Policy:
-            steps = 0
-
-            def __call__(self, td):
-                self.steps += 1
-        {body}
-                return td
-
-        def make_policy():
-            return Policy()
-        """).format(body=textwrap.indent(textwrap.dedent(body), " " * 8)))
-    return f"{path}:make_policy"
 
 
 @pytest.fixture

@@ -19,35 +19,17 @@ from pathlib import Path
 import pytest
 
 from mjnav import supervisor
+from tests.helpers import plugin
 
 ROOT = Path(__file__).resolve().parent.parent
 RENDER = ("--view", "top", "--width", "160", "--height", "120", "--no-progress")
 
 
-def plugin(tmp_path: Path, body: str, name: str = "agent", on_load: str = "") -> str:
-    """A plug-in ``make_policy`` whose step runs ``body`` and then drives straight on;
-    it touches ``stepping`` once its first step has begun."""
-    path = tmp_path / f"{name}.py"
-    path.write_text(textwrap.dedent("""\
-        import ctypes, os, signal, sys, time
-        import torch
-
-        class Policy:
-            steps = 0
-
-            def __call__(self, td):
-                self.steps += 1
-                open({marker!r}, "a").close()
-        {body}
-                td.set("action", torch.tensor(3))
-                return td
-
-        def make_policy():
-        {on_load}
-            return Policy()
-        """).format(marker=str(tmp_path / "stepping"), body=textwrap.indent(textwrap.dedent(body), " " * 8),
-                    on_load=textwrap.indent(textwrap.dedent(on_load), " " * 4) or "    pass"))
-    return f"{path}:make_policy"
+def agent(tmp_path: Path, body: str = "", on_load: str = "") -> str:
+    """A plug-in that touches ``stepping`` as each step begins, runs ``body`` and drives straight on."""
+    marker = str(tmp_path / "stepping")
+    return plugin(tmp_path, "agent", f"open({marker!r}, 'a').close()\n{textwrap.dedent(body)}\n"
+                                     "td.set('action', torch.tensor(3))", on_load=on_load)
 
 
 def start(*args, env=None, session=False) -> subprocess.Popen:
@@ -85,29 +67,29 @@ def hidden_files(folder: Path) -> list[str]:
 
 
 def test_os_exit_in_a_single_process_bench_is_one_line(tmp_path):
-    agent = plugin(tmp_path, "if self.steps > 3:\n    os._exit(0)")
-    rc, out, err = cli("bench", "--tier", "low-v1", "--agents", agent, "--episodes", "1", "--workers", "1",
+    name = agent(tmp_path, "if self.steps > 3:\n    os._exit(0)")
+    rc, out, err = cli("bench", "--tier", "low-v1", "--agents", name, "--episodes", "1", "--workers", "1",
                        "--no-progress")
-    one_line_error(rc, err, "mjnav bench: error:", "os._exit(0)", f"agent {agent!r} on low-v1 world seed")
+    one_line_error(rc, err, "mjnav bench: error:", "os._exit(0)", f"agent {name!r} on low-v1 world seed")
     assert "Tier low-v1" not in out
 
 
 def test_os_exit_while_an_agent_loads_is_one_line(tmp_path):
-    agent = plugin(tmp_path, "", on_load="os._exit(3)")
-    rc, _, err = cli("bench", "--tier", "low-v1", "--agents", agent, "--episodes", "1", "--no-progress")
-    one_line_error(rc, err, "os._exit(3)", f"loading agent {agent!r} for tier 'low-v1'")
+    name = agent(tmp_path, "", on_load="os._exit(3)")
+    rc, _, err = cli("bench", "--tier", "low-v1", "--agents", name, "--episodes", "1", "--no-progress")
+    one_line_error(rc, err, "os._exit(3)", f"loading agent {name!r} for tier 'low-v1'")
 
 
 def test_os_exit_in_render_is_one_line_and_leaves_no_partial_video(tmp_path):
-    agent = plugin(tmp_path, "if self.steps > 3:\n    os._exit(0)")
-    rc, _, err = cli("render", "--tier", "low-v1", "--agent", agent, "--out", str(tmp_path / "x.mp4"), *RENDER)
+    name = agent(tmp_path, "if self.steps > 3:\n    os._exit(0)")
+    rc, _, err = cli("render", "--tier", "low-v1", "--agent", name, "--out", str(tmp_path / "x.mp4"), *RENDER)
     one_line_error(rc, err, "mjnav render: error:", "os._exit(0)")
     assert hidden_files(tmp_path) == [] and not (tmp_path / "x.mp4").exists()
 
 
 def test_an_agent_that_crashes_the_interpreter_is_one_line(tmp_path):
-    agent = plugin(tmp_path, "ctypes.string_at(0)")  # reads address 0: SIGSEGV
-    rc, _, err = cli("bench", "--tier", "low-v1", "--agents", agent, "--episodes", "1", "--no-progress")
+    name = agent(tmp_path, "ctypes.string_at(0)")  # reads address 0: SIGSEGV
+    rc, _, err = cli("bench", "--tier", "low-v1", "--agents", name, "--episodes", "1", "--no-progress")
     one_line_error(rc, err, "crashed (SIGSEGV) in the agent's call", "low-v1 world seed")
 
 
@@ -117,7 +99,7 @@ def test_ctrl_c_during_an_agent_call_interrupts_in_one_line(tmp_path, sender):
     command, or by a terminal to the whole process group (both processes get it)."""
     body = "if self.steps == 3:\n    os.kill(os.getpid(), signal.SIGINT)\ntime.sleep(0.02)" if sender == "self" \
         else "time.sleep(0.02)"
-    proc = start("bench", "--tier", "low-v1", "--agents", plugin(tmp_path, body), "--episodes", "1",
+    proc = start("bench", "--tier", "low-v1", "--agents", agent(tmp_path, body), "--episodes", "1",
                  "--no-progress", session=True)
     if sender != "self":
         wait_for(tmp_path / "stepping", proc)
@@ -131,7 +113,7 @@ def test_ctrl_c_during_an_agent_call_interrupts_in_one_line(tmp_path, sender):
 
 
 def test_sigterm_ends_the_command_and_removes_its_partial_video(tmp_path):
-    proc = start("render", "--tier", "low-v1", "--agent", plugin(tmp_path, "time.sleep(0.02)"),
+    proc = start("render", "--tier", "low-v1", "--agent", agent(tmp_path, "time.sleep(0.02)"),
                  "--out", str(tmp_path / "x.mp4"), *RENDER)
     wait_for(tmp_path / "stepping", proc)
     time.sleep(0.3)
@@ -143,7 +125,7 @@ def test_sigterm_ends_the_command_and_removes_its_partial_video(tmp_path):
 
 
 def test_a_child_killed_from_outside_is_reported_and_its_temp_file_removed(tmp_path):
-    proc = start("render", "--tier", "low-v1", "--agent", plugin(tmp_path, "time.sleep(0.02)"),
+    proc = start("render", "--tier", "low-v1", "--agent", agent(tmp_path, "time.sleep(0.02)"),
                  "--out", str(tmp_path / "x.mp4"), *RENDER)
     wait_for(tmp_path / "stepping", proc)
     time.sleep(0.3)
@@ -165,8 +147,8 @@ def test_exit_statuses_and_output_pass_through():
 
 
 def test_mjnav_supervise_0_runs_the_command_in_one_process(tmp_path):
-    agent = plugin(tmp_path, "if self.steps > 3:\n    os._exit(0)")
-    rc, _, err = cli("bench", "--tier", "low-v1", "--agents", agent, "--episodes", "1", "--no-progress",
+    name = agent(tmp_path, "if self.steps > 3:\n    os._exit(0)")
+    rc, _, err = cli("bench", "--tier", "low-v1", "--agents", name, "--episodes", "1", "--no-progress",
                      env={"MJNAV_SUPERVISE": "0"})
     assert (rc, err) == (0, "")  # os._exit(0) ends the one process: nothing can report it
 
@@ -182,3 +164,11 @@ def test_the_board_outside_a_supervised_child_is_a_no_op(tmp_path):
 @pytest.mark.parametrize("code, status", [(None, 0), (0, 0), (3, 3), (256 + 4, 4), ("a message", 1), (True, 1)])
 def test_exit_status_of_sys_exit(code, status):
     assert supervisor._exit_status(code) == status
+
+
+def test_a_reader_that_goes_away_ends_the_command_quietly():
+    """``mjnav bench | head -1``: stdout's pipe closes early; no traceback, SIGPIPE's status."""
+    proc = start("bench", "--tier", "low-v1", "--agents", "reactive", "--episodes", "1", "--no-progress")
+    proc.stdout.close()
+    err = proc.stderr.read()
+    assert (proc.wait(timeout=120), err) == (128 + signal.SIGPIPE, "")
