@@ -140,3 +140,22 @@ def test_ctrl_c_stops_a_run_checkpointed_and_a_second_one_at_once(tmp_path, coll
     total = len(logged) + 3
     assert main(["train", "--resume", str(run), "--episodes", str(total), "--no-progress"]) == 0
     assert [s for s, _ in read_scalar_log(run, "return")] == list(range(1, total + 1))
+
+
+def test_a_full_disk_at_a_checkpoint_is_one_line_and_leaves_no_temp_file(tmp_path, capsys, monkeypatch):
+    import errno
+    import tempfile
+
+    real_mkstemp = tempfile.mkstemp
+
+    def full_for_checkpoints(*args, **kwargs):
+        if str(kwargs.get("prefix", "")).startswith(".last.pt"):
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        return real_mkstemp(*args, **kwargs)
+
+    monkeypatch.setattr(tempfile, "mkstemp", full_for_checkpoints)
+    run = tmp_path / "run"
+    assert main(["train", *FLAGS, "--out", str(run)]) == 2
+    err = _one_line_error(capsys)
+    assert "last.pt" in err and "No space left on device" in err
+    assert [p.name for p in run.rglob(".*")] == []
