@@ -484,3 +484,16 @@ def test_a_json_write_that_fails_after_the_bench_saves_the_results_elsewhere(tmp
     one_line_error(rc, err, "No space left on device", "the results were saved to")
     (rescued,) = (tmp_path / "rescue").glob("mjnav-bench-*.json")
     assert json.loads(rescued.read_text())["agents"] == ["astar"]
+
+
+def test_when_the_rescue_write_fails_too_no_empty_file_is_left(tmp_path, capsys, monkeypatch):
+    def disk_full(path, document, flag="--json"):
+        raise MjnavError(f"cannot write {path}: No space left on device")
+
+    monkeypatch.setattr(mjnav.commands.bench.bench, "write_json_atomic", disk_full)
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path / "rescue"))
+    (tmp_path / "rescue").mkdir()
+    rc, _, err = run_cli(capsys, "bench", "--tier", "low-v1", "--agents", "astar", "--episodes", "1",
+                         "--json", str(tmp_path / "out.json"), "--no-progress")
+    one_line_error(rc, err, "No space left on device", "the results are only in the tables printed above")
+    assert list((tmp_path / "rescue").iterdir()) == []

@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import sys
 import tempfile
@@ -133,11 +134,15 @@ def _write_results(json_path, document: dict):
     try:
         return bench.write_json_atomic(json_path, document, "--json")
     except MjnavError as e:
+        rescue = None
         try:
             fd, rescue = tempfile.mkstemp(prefix="mjnav-bench-", suffix=".json")
             os.close(fd)
             bench.write_json_atomic(rescue, document, None)
         except (OSError, MjnavError):
+            if rescue is not None:  # the empty file mkstemp made
+                with contextlib.suppress(OSError):
+                    os.unlink(rescue)
             raise MjnavError(f"{e}; the results are only in the tables printed above") from None
         raise MjnavError(f"{e}; the results were saved to {rescue} instead") from None
 
