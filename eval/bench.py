@@ -73,7 +73,7 @@ def run_chunk(tier: str, seeds: Sequence[int], fingerprints: Sequence[str], agen
     set_id = get_tier(tier).id
     out = []
     for agent in agents:
-        policy = load_agent_guarded(agent, tier)
+        policy = load_agent_guarded(agent, tier, agent_step_timeout)
         for seed, expected in zip(seeds, fingerprints):
             record = run_episode(env, policy, agent, step_timeout=agent_step_timeout)
             world = env.task.world

@@ -170,18 +170,24 @@ def load_episode_set(tier: "str | TierSpec", n: int | None = None, verify: bool 
     if not path.is_file():
         raise MjnavError(f"no {what} episode set for {spec.id} ({path}); write it with "
                          f"`mjnav episodes --tier {spec.name} --split {split}`")
-    doc = json.loads(path.read_text())
+    try:
+        doc = json.loads(path.read_text())
+        seeds = tuple(int(e["world_seed"]) for e in doc["episodes"])
+        fingerprints = tuple(str(e["fingerprint"]) for e in doc["episodes"])
+    except (OSError, UnicodeDecodeError, ValueError, TypeError, KeyError, AttributeError) as e:
+        reason = e.strerror if isinstance(e, OSError) else f"{type(e).__name__}: {e}"
+        raise MjnavError(f"{what} episode set {path} is not a readable episode set ({reason}); restore it from "
+                         f"the mjnav release, or write it with `mjnav episodes --tier {spec.name} --split {split}`"
+                         ) from None
     if (doc.get("tier") != spec.name or doc.get("version") != spec.version
             or doc.get("split", "test") != split):
         raise MjnavError(f"{path} holds {doc.get('tier')}-{doc.get('version')} "
                          f"({doc.get('split', 'test')}), not {spec.id} ({split})")
-    episodes = doc["episodes"]
     if n is None:
-        n = len(episodes)
-    if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= len(episodes):
-        raise MjnavError(f"episode count must be an integer in 1..{len(episodes)} for {spec.id}, got {n!r}")
-    episode_set = EpisodeSet(spec.name, spec.version, tuple(int(e["world_seed"]) for e in episodes[:n]),
-                             tuple(str(e["fingerprint"]) for e in episodes[:n]), split)
+        n = len(seeds)
+    if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= len(seeds):
+        raise MjnavError(f"episode count must be an integer in 1..{len(seeds)} for {spec.id}, got {n!r}")
+    episode_set = EpisodeSet(spec.name, spec.version, seeds[:n], fingerprints[:n], split)
     if verify:
         for seed, expected in zip(episode_set.seeds, episode_set.fingerprints):
             try:

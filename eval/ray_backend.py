@@ -138,7 +138,7 @@ def runtime(num_cpus: Optional[int] = None, address: Optional[str] = None) -> It
         check_address(address)
     owned = not ray.is_initialized()
     if owned:
-        options = {"logging_level": logging.WARNING}
+        options = {"logging_level": logging.ERROR, "log_to_driver": False}  # tasks report through their results
         try:
             if address is not None:
                 ray.init(address=address, **options)

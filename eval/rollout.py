@@ -285,15 +285,20 @@ def run_episode(env, policy: Callable, agent_name: str = "policy", on_step: Opti
     )
 
 
-def load_agent_guarded(agent: str, tier: str):
-    """``load_agent``, with a plug-in that exits or raises a BaseException while it loads
-    reported as one MjnavError (``load_agent`` itself reports Exceptions)."""
+def load_agent_guarded(agent: str, tier: str, timeout: Optional[float] = DEFAULT_AGENT_STEP_TIMEOUT_S):
+    """``load_agent``, with a plug-in that exits, raises a BaseException or runs past
+    ``timeout`` seconds (None or 0: no limit) while it loads reported as one MjnavError
+    (``load_agent`` itself reports Exceptions)."""
+    timeout = check_step_timeout(timeout)
     supervisor.doing(f"loading agent {agent!r} for tier {tier!r}")
     try:
-        with supervisor.agent_call():
-            return load_agent(agent, tier)
+        with AgentClock(timeout) as clock, supervisor.agent_call():
+            return clock.call(load_agent, agent, tier)
     except (MjnavError, KeyboardInterrupt):
         raise
+    except AgentStepTimeout:
+        raise MjnavError(f"agent {agent!r} took longer than {timeout:g} s to load for tier {tier!r}; a hung "
+                         "factory? raise the limit with --agent-step-timeout SECONDS") from None
     except SystemExit as e:
         raise MjnavError(f"agent {agent!r} exited (sys.exit({e.code!r})) while loading for tier {tier!r}") from None
     except BaseException as e:

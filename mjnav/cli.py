@@ -68,6 +68,14 @@ def _error(command: str, message: str) -> int:
     return 2
 
 
+class Parser(argparse.ArgumentParser):
+    """argparse, with a usage error in one line like every other error (and a pointer to
+    ``--help``, which shows the usage argparse would have printed)."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {' '.join(message.split())} (see {self.prog} --help)\n")
+
+
 def main(argv=None) -> int:
     """Entry point of the ``mjnav`` console script."""
     default_gl = "MUJOCO_GL" not in os.environ
@@ -85,7 +93,7 @@ def main(argv=None) -> int:
         if not _caused_by_gl(e):
             raise
         return _error("mjnav", _gl_load_error(gl, e, default_gl))
-    parser = argparse.ArgumentParser(prog="mjnav", description="MuJoCo navigation benchmark")
+    parser = Parser(prog="mjnav", description="MuJoCo navigation benchmark")
     sub = parser.add_subparsers(dest="command", required=True)
     for module in modules.values():
         module.add_parser(sub)

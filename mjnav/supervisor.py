@@ -29,12 +29,14 @@ so does a platform without ``os.fork``. In-process callers of ``mjnav.cli.main``
 
 from __future__ import annotations
 
+import atexit
 import contextlib
 import mmap
 import os
 import signal
 import struct
 import sys
+import threading
 import time
 from typing import Callable, Iterator, Optional
 
@@ -47,6 +49,8 @@ CRASHES = tuple(getattr(signal, name) for name in ("SIGSEGV", "SIGABRT", "SIGBUS
                 if hasattr(signal, name))
 """Signals by which a process crashes on its own, as against being killed from outside."""
 SAME_CTRL_C_S = 0.5
+THREAD_GRACE_S = 5.0
+"""How long a finished command waits for threads that are not daemons before it ends without them."""
 
 _board: Optional[mmap.mmap] = None  # in the supervised child only
 _owner = 0  # the child's pid: a process it forks does not write the page
@@ -146,7 +150,7 @@ def _die_with_parent(parent: int) -> None:
         os._exit(1)
 
 
-def _child(board: mmap.mmap, parent: int, main: Callable, argv) -> None:
+def _child(board: mmap.mmap, parent: int, main: Callable, argv, command: str) -> None:
     global _board, _owner
     _board, _owner = board, os.getpid()
     _die_with_parent(parent)
@@ -161,7 +165,28 @@ def _child(board: mmap.mmap, parent: int, main: Callable, argv) -> None:
         _set_head(done=1, status=1)
         raise
     _set_head(done=1, status=_exit_status(rc))
+    _end_without_stray_threads(_exit_status(rc), command)
     sys.exit(rc)
+
+
+def _end_without_stray_threads(status: int, command: str) -> None:
+    """If threads that are not daemons (an agent's, say) still run once the command is
+    done, wait THREAD_GRACE_S for them, then end the process without them: Python would
+    wait for them forever. The exit handlers run first, as in a normal exit."""
+    deadline = time.monotonic() + THREAD_GRACE_S
+    for thread in threading.enumerate():
+        if thread is not threading.main_thread() and not thread.daemon:
+            thread.join(max(deadline - time.monotonic(), 0))
+    stray = [t.name for t in threading.enumerate()
+             if t is not threading.main_thread() and not t.daemon and t.is_alive()]
+    if not stray:
+        return
+    _say(command, f"note: did not wait for {len(stray)} thread(s) still running when the command was done "
+                  f"({', '.join(stray[:3])}); an agent or a library left them", error=False)
+    atexit._run_exitfuncs()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(status)
 
 
 def run(main: Callable, argv=None, command: str = "mjnav") -> int:
@@ -176,7 +201,7 @@ def run(main: Callable, argv=None, command: str = "mjnav") -> int:
     parent = os.getpid()
     pid = os.fork()
     if pid == 0:
-        _child(board, parent, main, argv)  # never returns: it ends in sys.exit or an exception
+        _child(board, parent, main, argv, command)  # never returns: it ends in sys.exit or an exception
 
     def forward(signum, frame):
         with contextlib.suppress(ProcessLookupError):
@@ -216,8 +241,8 @@ def _verdict(board: mmap.mmap, status: int, command: str) -> int:
                           "failed in native code")
             return 2
         if signum == getattr(signal, "SIGKILL", None):
-            _say(command, f"the process was killed (SIGKILL){where}; out of memory, or killed from outside",
-                 error=False)
+            _say(command, f"the process was killed (SIGKILL) in {culprit}{where}; out of memory, or killed "
+                          "from outside")
             return 128 + signum
         # Killed from outside by a signal we forwarded (or another one): end the same way.
         signal.signal(signum, signal.SIG_DFL)

@@ -79,6 +79,17 @@ def test_bad_requests(tmp_path):
         episodes.load_episode_set("extreme")
 
 
+@pytest.mark.parametrize("content", ['{"tier": "low", "episodes": [', "[]", '{"tier": "low"}',
+                                     '{"episodes": [{"world_seed": "x", "fingerprint": "f"}]}', "\xff\xfe"])
+def test_a_corrupt_set_file_is_one_error_naming_it(tmp_path, capsys, content):
+    (tmp_path / "low-v1.json").write_bytes(content.encode("latin-1"))
+    with pytest.raises(MjnavError, match="is not a readable episode set"):
+        episodes.load_episode_set("low-v1", directory=tmp_path)
+    assert main(["episodes", "--tier", "low-v1", "--check", "--dir", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "low-v1.json is not a readable episode set" in err
+
+
 def test_episodes_command_writes_a_set_atomically_and_refuses_to_rewrite(tmp_path, capsys):
     assert main(["episodes", "--tier", "low-v1", "--episodes", "2", "--dir", str(tmp_path)]) == 0
     doc = json.loads((tmp_path / "low-v1.json").read_text())

@@ -497,3 +497,38 @@ def test_when_the_rescue_write_fails_too_no_empty_file_is_left(tmp_path, capsys,
                          "--json", str(tmp_path / "out.json"), "--no-progress")
     one_line_error(rc, err, "No space left on device", "the results are only in the tables printed above")
     assert list((tmp_path / "rescue").iterdir()) == []
+
+
+@pytest.mark.parametrize("argv", [[], ["bogus"], ["bench", "--bogus"], ["train", "--hidden", "abc"],
+                                  ["render", "--agent", "astar", "--view", "side"], ["episodes", "--episodes", "x"]])
+def test_usage_errors_are_one_line_too(capsys, argv):
+    with pytest.raises(SystemExit) as exit_info:
+        main(argv)
+    err = capsys.readouterr().err
+    assert exit_info.value.code == 2 and err.count("\n") == 1 and err.endswith("--help)\n"), err
+
+
+def test_agent_and_agents_together_are_refused(capsys, no_bench):
+    rc, _, err = run_cli(capsys, "bench", "--tier", "low-v1", "--agents", "astar", "--agent", "reactive")
+    one_line_error(rc, err, "not both")
+
+
+def test_an_empty_episodes_dir_is_refused(capsys):
+    rc, _, err = run_cli(capsys, "episodes", "--tier", "low-v1", "--dir", "")
+    one_line_error(rc, err, "--dir needs a folder")
+
+
+@pytest.mark.parametrize("seeds, fragment", [([], "world_seeds is empty"), (5, "a sequence of seeds"),
+                                             ("12", "a sequence of seeds"), ([1, -2], "world seed")])
+def test_bad_world_seeds_are_refused(seeds, fragment):
+    with pytest.raises(MjnavError, match=fragment):
+        mjnav.make_env("low-v1", world_seeds=seeds)
+
+
+def test_a_factory_that_hangs_while_loading_times_out(tmp_path, capsys):
+    agent = plugin(tmp_path, "slow_loader", "", on_load="time.sleep(30)")
+    started = time.monotonic()
+    rc, _, err = run_cli(capsys, "bench", "--tier", "low-v1", "--agents", agent, "--episodes", "1", "--no-progress",
+                         "--agent-step-timeout", "0.5")
+    one_line_error(rc, err, "took longer than 0.5 s to load for tier 'low-v1'", "--agent-step-timeout")
+    assert time.monotonic() - started < 20

@@ -172,3 +172,11 @@ def test_a_reader_that_goes_away_ends_the_command_quietly():
     proc.stdout.close()
     err = proc.stderr.read()
     assert (proc.wait(timeout=120), err) == (128 + signal.SIGPIPE, "")
+
+
+def test_threads_an_agent_leaves_running_do_not_keep_the_command_alive(tmp_path):
+    spinner = "import threading\nthreading.Thread(target=lambda: [time.sleep(0.1) for _ in iter(int, 1)]).start()"
+    rc, out, err = cli("bench", "--tier", "low-v1", "--agents", agent(tmp_path, on_load=spinner), "--episodes", "1",
+                       "--no-progress")
+    assert rc == 0 and "Tier low-v1" in out, (rc, err)
+    assert err.count("\n") == 1 and "did not wait for" in err, err

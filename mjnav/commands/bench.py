@@ -83,6 +83,8 @@ def run(args) -> int:
     # Every output is checked before any episode runs: a typo must not cost a bench.
     json_path = None if args.json is None else check_output_path(args.json, "--json")
     plot_path = None if args.plot is None else bench.check_plot_path(args.plot, "--plot")
+    if args.agents is not None and args.agents_single is not None:
+        raise MjnavError("give --agent NAME or --agents A,B,..., not both")
     requested = args.agents if args.agents is not None else args.agents_single
     if requested is not None:
         agents = [a.strip() for a in requested.split(",") if a.strip()]
@@ -91,7 +93,7 @@ def run(args) -> int:
         bench.check_agent_names(agents)
         for agent in agents:
             for tier in tiers:
-                bench.load_agent_guarded(agent, tier)  # fail here, before any worker starts
+                bench.load_agent_guarded(agent, tier, step_timeout)  # fail here, before any worker starts
     else:
         agents = []
         per_tier = [available_agents(t) for t in tiers]
@@ -154,9 +156,11 @@ def _record_videos(args, document, tiers, agents) -> None:
     episode the bench scored; the outcome and step count are checked against the record.
     """
     scored = {(r["tier"], r["tier_version"], r["agent"], r["world_seed"]): r for r in document["records"]}
+    step_timeout = check_step_timeout(args.agent_step_timeout)
     for tier in tiers:
         for agent in agents:
-            for summary in record_videos_for_bench(args, tier, agent, bench.load_agent_guarded(agent, tier)):
+            policy = bench.load_agent_guarded(agent, tier, step_timeout)
+            for summary in record_videos_for_bench(args, tier, agent, policy):
                 rec = summary["record"]
                 ref = scored.get((rec["tier"], rec["tier_version"], agent, rec["world_seed"]))
                 same = ref is not None and (ref["outcome"], ref["steps"]) == (rec["outcome"], rec["steps"])

@@ -41,6 +41,8 @@ def run(args) -> int:
     if args.split not in SPLITS:
         raise MjnavError(f"unknown --split {args.split!r}; valid: {', '.join(SPLITS)}")
     tiers = expand_tiers(args.tier)
+    if not str(args.dir).strip():
+        raise MjnavError("--dir needs a folder (an empty name would mean the current one)")
     if not args.check:  # before any world is generated; a missing --dir is created
         directory = Path(args.dir).expanduser()
         if directory.exists() and not directory.is_dir():

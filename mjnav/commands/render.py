@@ -65,7 +65,7 @@ def run(args) -> int:
             raise MjnavError(f"--episode must be in 0..{size - 1} (the held-out set of {args.tier}), "
                              f"got {args.episode}")
         world_seed = held_out_world_seeds(args.tier, args.episode + 1)[args.episode]
-    policy = load_agent_guarded(args.agent, args.tier)
+    policy = load_agent_guarded(args.agent, args.tier, step_timeout)
     agent_name = str(args.agent)
     env = make_env(args.tier, world_seeds=[world_seed])
     summary = record_episode_video(env, policy, out, view=view, width=args.width, height=args.height,

@@ -52,7 +52,11 @@ def make_env(tier: "str | TierSpec" = "medium", seed: int = 0,
     spec = get_tier(tier, **overrides)
     seed = check_seed(seed)
     if world_seeds is not None:
+        if isinstance(world_seeds, (str, bytes)) or not hasattr(world_seeds, "__iter__"):
+            raise MjnavError(f"world_seeds must be a sequence of seeds, got {world_seeds!r}")
         world_seeds = [check_seed(s, "world seed") for s in world_seeds]
+        if not world_seeds:
+            raise MjnavError("world_seeds is empty; give at least one seed, or None to draw each world from seed")
     task = Navigate(spec, world_seeds=world_seeds, perception=perception)
     # Plain mj_step per substep (NavPhysics); the task refreshes kinematics once per
     # control step before it reads the state.
