@@ -126,13 +126,18 @@ def write_episode_set(tier: str, n: int | None = None, directory=EPISODES_DIR,
     """Generate and write the ``split`` set of ``tier`` at its current version
     (``n`` episodes, default the split's size).
 
-    Refuses to replace an existing file unless ``overwrite``: a published set is
-    never changed in place.
+    Refuses to replace an existing file unless ``overwrite``, and refuses
+    ``overwrite`` for a version that was published (mjnav ships its set): a
+    published set is never changed, in place or in a copy.
     """
     _check_split(split)
     base, default_n, _suffix = SPLITS[split]
     spec = get_tier(tier)
     path = set_path(spec.id, spec.version, directory, split)
+    published = set_path(spec.id, spec.version, EPISODES_DIR, split)
+    if overwrite and published.is_file():
+        raise MjnavError(f"--overwrite is only for a version that was never published, and mjnav ships "
+                         f"{published.name}; bump the tier version in mjnav/sim/tiers.py to publish a new one")
     if path.exists() and not overwrite:
         raise MjnavError(f"{path} exists: a published set is not rewritten; bump the tier version "
                          f"in mjnav/sim/tiers.py to publish a new one")

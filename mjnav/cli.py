@@ -14,6 +14,7 @@ import argparse
 import importlib
 import os
 import sys
+import warnings
 
 import mjnav.supervisor as supervisor
 from mjnav.errors import MjnavError
@@ -88,7 +89,9 @@ def main(argv=None) -> int:
     # The commands are imported only now: importing mujoco and dm_control reads
     # MUJOCO_GL once, so it must be set first (``import mjnav`` loads neither).
     try:
-        modules = {name: importlib.import_module(f"mjnav.commands.{name}") for name in COMMANDS}
+        with warnings.catch_warnings():  # dm_control starts glfw on import: without a display it warns
+            warnings.filterwarnings("ignore", module="glfw")  # (a command that renders then fails in one line)
+            modules = {name: importlib.import_module(f"mjnav.commands.{name}") for name in COMMANDS}
     except Exception as e:
         if not _caused_by_gl(e):
             raise

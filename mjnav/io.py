@@ -63,6 +63,24 @@ def check_output_path(path, flag: str, suffixes: Optional[Iterable[str]] = None)
     return p
 
 
+def check_output_dir(path, flag: str) -> Path:
+    """Return ``path`` (``~`` expanded) if it is a directory, or can be created as one,
+    that this process can write in; else raise MjnavError naming ``flag``.
+
+    Missing folders are allowed (they are created later); a file anywhere in the way,
+    or a nearest existing folder that is not writable, is refused."""
+    if not isinstance(path, (str, os.PathLike)) or not str(path).strip():
+        raise MjnavError(f"{flag} needs a directory name, got {path!r}")
+    p = Path(path).expanduser()
+    existing = next((a for a in (p, *p.parents) if a.exists()), None)
+    if existing is not None and not existing.is_dir():
+        where = "is a file" if existing == p else f"is under {str(existing)!r}, a file"
+        raise MjnavError(f"{flag} {str(p)!r} {where}; give a directory")
+    if existing is not None and not os.access(existing, os.W_OK | os.X_OK):
+        raise MjnavError(f"{flag} {str(p)!r}: directory {str(existing)!r} is not writable")
+    return p
+
+
 def default_file_mode() -> int:
     """The permission bits ``open(path, "w")`` gives a new file: ``0o666`` less the umask."""
     return 0o666 & ~_umask()

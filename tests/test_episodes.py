@@ -110,3 +110,12 @@ def test_episodes_command_bad_input_is_one_line(argv, capsys, tmp_path):
 def test_episodes_command_check(capsys):
     assert main(["episodes", "--tier", "low-v1", "--check"]) == 0
     assert "low-v1: 100 episodes regenerate" in capsys.readouterr().out
+
+
+def test_overwrite_is_refused_for_a_published_version_even_in_a_copy(tmp_path, capsys):
+    copy = tmp_path / "low-v1.json"
+    copy.write_bytes(episodes.set_path("low-v1").read_bytes())
+    assert main(["episodes", "--tier", "low-v1", "--dir", str(tmp_path), "--episodes", "3", "--overwrite"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "never published" in err
+    assert copy.read_bytes() == episodes.set_path("low-v1").read_bytes()

@@ -218,6 +218,18 @@ def test_backend_that_fails_to_load_is_one_line():
     assert "MUJOCO_GL='osmesa' failed to load" in done.stderr and "libosmesa6" in done.stderr
 
 
+def test_glfw_without_a_display_is_one_line(tmp_path):
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    done = subprocess.run([sys.executable, "-m", "mjnav.cli", "render", "--tier", "low-v1", "--agent", "astar",
+                           "--out", str(tmp_path / "x.mp4"), "--view", "top", "--width", str(W), "--height", str(H),
+                           "--no-progress"], cwd=ROOT, env={**env, "MUJOCO_GL": "glfw"}, capture_output=True,
+                          text=True, timeout=120)
+    if done.returncode == 0:
+        pytest.skip("glfw found a display here")
+    assert done.returncode == 2 and done.stderr.count("\n") == 1, done.stderr  # no glfw warnings before it
+    assert "MUJOCO_GL=glfw" in done.stderr and "MUJOCO_GL=egl" in done.stderr
+
+
 def test_render_with_rendering_off_fails_before_the_agent_loads(tmp_path, capsys, monkeypatch):
     monkeypatch.setenv("MUJOCO_GL", "off")
     monkeypatch.setattr(mjnav.commands.render, "load_agent_guarded",

@@ -162,3 +162,14 @@ def test_front_ends_pass_actions_through_to_the_task_check():
     genv.reset(seed=0)
     with pytest.raises(MjnavError):
         genv.unwrapped.step(2.7)
+
+
+@pytest.mark.parametrize("num_envs, action", [(1, [1, 1, 0, 0]), (1, [0, 0, 0, 0]), (2, [[0, 1, 0, 0], [1, 0, 0, 0]])])
+def test_an_action_that_is_not_one_index_per_world_is_refused(num_envs, action):
+    env = mjnav.make_torchrl_env("low-v1", num_envs=num_envs)
+    td = env.reset()
+    td["action"] = torch.tensor(action)
+    with pytest.raises(MjnavError, match="one integer in 0..3 per world"):
+        env.step(td)
+    td["action"] = torch.zeros((num_envs,) if num_envs > 1 else (), dtype=torch.int64)
+    env.step(td)  # a right action still steps

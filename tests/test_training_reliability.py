@@ -28,7 +28,8 @@ def _one_line_error(capsys) -> str:
 
 
 @pytest.mark.parametrize("flag,value", [("--lr", "inf"), ("--lr", "nan"), ("--utd-ratio", "inf"),
-                                        ("--utd-ratio", "1000"), ("--gamma", "nan"), ("--eps-decay", "inf")])
+                                        ("--utd-ratio", "1000"), ("--utd-ratio", "0"), ("--gamma", "nan"),
+                                        ("--eps-decay", "inf"), ("--batch-size", "100000")])
 def test_non_finite_or_absurd_training_numbers_are_refused(tmp_path, capsys, flag, value):
     assert main(["train", *FLAGS, "--out", str(tmp_path / "run"), flag, value]) == 2
     assert flag.lstrip("-").replace("-", "_") in _one_line_error(capsys)
@@ -159,3 +160,30 @@ def test_a_full_disk_at_a_checkpoint_is_one_line_and_leaves_no_temp_file(tmp_pat
     err = _one_line_error(capsys)
     assert "last.pt" in err and "No space left on device" in err
     assert [p.name for p in run.rglob(".*")] == []
+
+
+@pytest.mark.parametrize("layout", ["file", "under_a_file"])
+def test_out_where_a_file_is_in_the_way_is_refused_before_training(tmp_path, capsys, layout):
+    (tmp_path / "afile").write_text("x")
+    out = tmp_path / "afile" if layout == "file" else tmp_path / "afile" / "run"
+    for agent in ("dqn", "qlearning"):
+        flags = FLAGS if agent == "dqn" else ["--agent", "qlearning", "--tier", "low", "--episodes", "1",
+                                              "--no-progress"]
+        assert main(["train", *flags, "--agent", agent, "--out", str(out)]) == 2
+        assert "afile" in _one_line_error(capsys)
+
+
+def test_resume_does_not_shorten_a_run(tmp_path, capsys):
+    run = train(DQNConfig(episodes=2, **TINY), out_dir=tmp_path / "run", progress=False)
+    assert main(["train", "--resume", str(run), "--episodes", "1", "--no-progress"]) == 2
+    assert "already has 2 episodes" in _one_line_error(capsys)
+    assert main(["train", "--resume", str(run), "--episodes", "2", "--no-progress"]) == 0  # nothing left to do
+
+
+
+def test_out_on_a_folder_of_someone_elses_files_is_refused(tmp_path, capsys):
+    (tmp_path / "mine").mkdir()
+    (tmp_path / "mine" / "notes.txt").write_text("mine")
+    assert main(["train", *FLAGS, "--out", str(tmp_path / "mine")]) == 2
+    assert "not empty and holds no run" in _one_line_error(capsys)
+    assert sorted(p.name for p in (tmp_path / "mine").iterdir()) == ["notes.txt"]

@@ -22,6 +22,7 @@ import typing
 
 from mjnav.envs.dm import check_seed
 from mjnav.errors import MjnavError
+from mjnav.io import check_output_dir
 from mjnav.sim.tiers import TIERS
 from mjnav.training import qlearning
 from mjnav.training.dqn import DQNConfig, config_field_docs, load_checkpoint
@@ -124,6 +125,8 @@ def run(args: argparse.Namespace) -> int:
     check_seed(args.seed, "--seed")
     if args.episodes is not None and args.episodes <= 0:
         raise MjnavError(f"--episodes must be > 0, got {args.episodes}")
+    if args.out is not None:
+        check_output_dir(args.out, "--out")
     progress = not args.no_progress
     if args.agent == "qlearning":
         if args.resume or _overrides(args) or args.time_limit is not None or args.publish or args.preset:
@@ -152,7 +155,11 @@ def _check_resume_flags(args) -> None:
     """A resumed run keeps its own agent, tier and seed: refuse flags that contradict them."""
     if args.agent != "dqn":
         raise MjnavError("--resume continues a DQN run; drop --agent or pass --agent dqn")
-    stored = load_checkpoint(f"{args.resume}/checkpoint/last.pt")["config"]
+    ckpt = load_checkpoint(f"{args.resume}/checkpoint/last.pt")
+    stored, done = ckpt["config"], int(ckpt["counters"]["episodes"])
+    if args.episodes is not None and args.episodes < done:
+        raise MjnavError(f"--resume {args.resume}: the run already has {done} episodes, more than --episodes "
+                         f"{args.episodes}; a run is not shortened (its best.pt is the best over all of them)")
     for flag, given in (("tier", args.tier), ("seed", args.seed)):
         if given is not None and given != stored[flag]:
             raise MjnavError(f"--resume {args.resume}: the run trains {flag} {stored[flag]!r}, not {given!r}; "

@@ -199,7 +199,12 @@ class NavigationEnv(EnvBase):
         return self._as_td(with_reward=False)
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
-        actions = tensordict.get("action").reshape(-1).tolist()
+        action = tensordict.get("action")
+        if tuple(action.shape) not in (tuple(self.batch_size), (*self.batch_size, 1)):
+            # One index per world (a one-hot or any other shape is not this env's action).
+            raise MjnavError(f"action must hold one integer in 0..3 per world, shape {tuple(self.batch_size)}, "
+                             f"got shape {tuple(action.shape)}: {action.tolist()}")
+        actions = action.reshape(-1).tolist()
         start = time.perf_counter()
         for i, env in enumerate(self._envs):
             # Passed as given: the task rejects anything but an integer 0..3.

@@ -17,6 +17,7 @@ work. The ``mjnav`` CLI sets ``MUJOCO_GL=egl`` before anything imports mujoco.
 from __future__ import annotations
 
 import os
+import warnings
 
 import mujoco
 import numpy as np
@@ -62,9 +63,13 @@ def open_renderer(model, width: int, height: int, max_geom: int) -> tuple[str, m
     """
     backend = gl_backend()
     try:
-        renderer = mujoco.Renderer(model, height, width, max_geom=max_geom, font_scale=_font_scale(height))
+        with warnings.catch_warnings(record=True) as caught:  # glfw warns before it fails (no DISPLAY)
+            warnings.simplefilter("always")
+            renderer = mujoco.Renderer(model, height, width, max_geom=max_geom, font_scale=_font_scale(height))
     except Exception as e:  # the GL stack reports missing drivers in many ways
         raise MjnavError(_backend_message(backend, e)) from e
+    for w in caught:  # it worked: the warnings are worth seeing after all
+        warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
     return backend, renderer
 
 

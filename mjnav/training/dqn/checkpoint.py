@@ -172,4 +172,6 @@ def open_run(cfg: "DQNConfig | None", out_dir, resume, episodes: "int | None") -
         # A run that stopped before its first checkpoint: appending to its logs would mix two runs.
         raise MjnavError(f"{run_dir} holds files of a run that has no checkpoint ({', '.join(leftovers)}); "
                          "remove them or choose another --out")
+    if run_dir.is_dir() and any(run_dir.iterdir()):  # someone's folder: a run would mix its files in
+        raise MjnavError(f"{run_dir} is not empty and holds no run; choose a new or empty --out")
     return run_dir, cfg, None

@@ -99,7 +99,7 @@ class DQNConfig:
     eval_every: int = 250
     """Episodes between greedy validation runs; best.pt keeps the best one (not in Table 1)."""
     eval_episodes: int = 50
-    """Validation episodes per tier: the first N of the tier's validation set (not in Table 1)."""
+    """Validation episodes per tier: the first N of the tier's validation set; 0: none (not in Table 1)."""
     eval_tiers: tuple[str, ...] = ()
     """Tiers evaluated during training; empty: every tier at the training tier's version (not in Table 1)."""
     logger: str = "csv"
@@ -130,8 +130,12 @@ class DQNConfig:
                 raise MjnavError(f"{name} must be a finite number, got {value!r}")
         if self.utd_ratio > MAX_UTD_RATIO:
             raise MjnavError(f"utd_ratio must be at most {MAX_UTD_RATIO} updates per frame, got {self.utd_ratio}")
-        if not (self.lr > 0 and 0 < self.gamma <= 1 and 0 < self.eps_decay <= 1 and self.utd_ratio >= 0):
-            raise MjnavError("need lr > 0, 0 < gamma <= 1, 0 < eps_decay <= 1, utd_ratio >= 0")
+        if not (self.lr > 0 and 0 < self.gamma <= 1 and 0 < self.eps_decay <= 1):
+            raise MjnavError("need lr > 0, 0 < gamma <= 1, 0 < eps_decay <= 1")
+        if not self.utd_ratio > 0:  # 0 would collect without ever learning
+            raise MjnavError(f"utd_ratio must be > 0 gradient updates per frame, got {self.utd_ratio}")
+        if self.batch_size > self.buffer_size:  # learning would wait for a batch the buffer never holds
+            raise MjnavError(f"batch_size ({self.batch_size}) must be at most buffer_size ({self.buffer_size})")
         if not 0 <= self.eps_end <= self.eps_init <= 1:
             raise MjnavError("need 0 <= eps_end <= eps_init <= 1")
         if self.frames_per_batch % self.num_envs:
