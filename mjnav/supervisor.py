@@ -50,7 +50,7 @@ CRASHES = tuple(getattr(signal, name) for name in ("SIGSEGV", "SIGABRT", "SIGBUS
 """Signals by which a process crashes on its own, as against being killed from outside."""
 SAME_CTRL_C_S = 0.5
 THREAD_GRACE_S = 5.0
-"""How long a finished command waits for threads that are not daemons before it ends without them."""
+"""How long a finished command's exit waits for threads that are not daemons before it ends without them."""
 
 _board: Optional[mmap.mmap] = None  # in the supervised child only
 _owner = 0  # the child's pid: a process it forks does not write the page
@@ -165,28 +165,34 @@ def _child(board: mmap.mmap, parent: int, main: Callable, argv, command: str) ->
         _set_head(done=1, status=1)
         raise
     _set_head(done=1, status=_exit_status(rc))
-    _end_without_stray_threads(_exit_status(rc), command)
+    _watch_for_stray_threads(_exit_status(rc), command)
     sys.exit(rc)
 
 
-def _end_without_stray_threads(status: int, command: str) -> None:
-    """If threads that are not daemons (an agent's, say) still run once the command is
-    done, wait THREAD_GRACE_S for them, then end the process without them: Python would
-    wait for them forever. The exit handlers run first, as in a normal exit."""
-    deadline = time.monotonic() + THREAD_GRACE_S
-    for thread in threading.enumerate():
-        if thread is not threading.main_thread() and not thread.daemon:
-            thread.join(max(deadline - time.monotonic(), 0))
-    stray = [t.name for t in threading.enumerate()
-             if t is not threading.main_thread() and not t.daemon and t.is_alive()]
-    if not stray:
-        return
-    _say(command, f"note: did not wait for {len(stray)} thread(s) still running when the command was done "
-                  f"({', '.join(stray[:3])}); an agent or a library left them", error=False)
-    atexit._run_exitfuncs()
-    sys.stdout.flush()
-    sys.stderr.flush()
-    os._exit(status)
+def _stray_threads() -> list[str]:
+    return [t.name for t in threading.enumerate()
+            if t is not threading.main_thread() and not t.daemon and t.is_alive()]
+
+
+def _watch_for_stray_threads(status: int, command: str) -> None:
+    """Once the command is done, Python's exit waits for every thread that is not a
+    daemon, forever if one never ends (an agent's, say). A daemon watchdog lets the exit
+    run as usual (the standard library's own threads end in it), and if threads are
+    still running THREAD_GRACE_S later, says so, runs the exit handlers and ends the
+    process without them."""
+    def watch():
+        time.sleep(THREAD_GRACE_S)
+        while not _stray_threads():  # the exit is past the threads (its handlers may take a while)
+            time.sleep(1.0)
+        stray = _stray_threads()
+        _say(command, f"note: did not wait for {len(stray)} thread(s) still running when the command was done "
+                      f"({', '.join(stray[:3])}); an agent or a library left them", error=False)
+        atexit._run_exitfuncs()
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(status)
+
+    threading.Thread(target=watch, name="mjnav-exit-watchdog", daemon=True).start()
 
 
 def run(main: Callable, argv=None, command: str = "mjnav") -> int:
@@ -199,7 +205,10 @@ def run(main: Callable, argv=None, command: str = "mjnav") -> int:
     sys.stdout.flush()
     sys.stderr.flush()
     parent = os.getpid()
-    pid = os.fork()
+    try:
+        pid = os.fork()
+    except OSError:  # no process to spare (a process limit): run it here, unguarded
+        return main(argv)
     if pid == 0:
         _child(board, parent, main, argv, command)  # never returns: it ends in sys.exit or an exception
 
@@ -235,7 +244,10 @@ def _verdict(board: mmap.mmap, status: int, command: str) -> int:
     culprit = "the agent's call" if in_agent else "mjnav"
     if os.WIFSIGNALED(status):
         signum = os.WTERMSIG(status)
-        name = signal.Signals(signum).name if signum in signal.Signals._value2member_map_ else str(signum)
+        try:
+            name = signal.Signals(signum).name
+        except ValueError:
+            name = str(signum)
         if signum in CRASHES:
             _say(command, f"the process crashed ({name}) in {culprit}{where}; an agent or a library it calls "
                           "failed in native code")

@@ -180,3 +180,10 @@ def test_threads_an_agent_leaves_running_do_not_keep_the_command_alive(tmp_path)
                        "--no-progress")
     assert rc == 0 and "Tier low-v1" in out, (rc, err)
     assert err.count("\n") == 1 and "did not wait for" in err, err
+
+
+def test_a_failed_pool_bench_is_one_line_and_does_not_wait_on_its_pool(tmp_path):
+    """The process pool's own threads end in Python's exit as usual: no note about them."""
+    rc, _, err = cli("bench", "--tier", "low-v1", "--agents", agent(tmp_path, "raise ValueError('boom')"),
+                     "--episodes", "2", "--workers", "2", "--no-progress")
+    one_line_error(rc, err, "ValueError: boom")
