@@ -7,9 +7,10 @@ ONE line on stderr (``mjnav <cmd>: error: ...``) and exit status 2: never a Pyth
 traceback, never a hang, never exit 0 while doing something wrong, and no hidden
 temporary file (``.NAME.XXXX.partial.mp4``, ``.last.pt.XXXX``) left behind.
 
-This script (the runner; the catalog is ``scripts/outsider_cases/``) runs outsider cases, each as its own subprocess in its
-own temporary directory (the working directory of the case, also on ``PYTHONPATH`` so
-that plug-in agents written there import), and classifies every result:
+This script (the runner; the catalog is ``scripts/outsider_cases/``) runs outsider
+cases, each as its own subprocess in its own temporary directory (the working
+directory of the case, also on ``PYTHONPATH`` so that plug-in agents written there
+import), and classifies every result:
 
 * ``error`` cases must exit 2 (137 for an agent that SIGKILLs itself, as README says)
   with exactly one non-empty stderr line and no traceback (a stderr line without the
