@@ -148,7 +148,7 @@ def write_json_atomic(path, obj, flag: Optional[str] = None) -> Path:
     return write_bytes_atomic(path, (json.dumps(obj, indent=2, sort_keys=True) + "\n").encode(), flag)
 
 
-_TEMP_NAME = re.compile(r"\.(?P<target>.+)\.[a-z0-9_]{8}")
+_TEMP_NAME = re.compile(r"\..+\.[a-z0-9_]{8}")
 """The name :func:`write_bytes_atomic` gives its temp file: ``.<name>.`` and mkstemp's 8 characters."""
 
 

@@ -122,7 +122,7 @@ def run(args) -> int:
     if plot_path is not None:
         print(f"plot: {bench.plot_results(document, plot_path, '--plot')}")
     if n_videos:
-        _record_videos(args, document, tiers, agents)
+        _record_videos(args, document, tiers, agents, step_timeout)
     print(f"mjnav bench: {len(agents)} agent(s) x {sum(d['episodes'] for d in document['tiers'].values())} "
           f"episodes in {time.time() - started:.1f} s with {document['workers']} worker(s)"
           + (" (Ray)" if args.backend == "ray" else ""))
@@ -149,14 +149,13 @@ def _write_results(json_path, document: dict):
         raise MjnavError(f"{e}; the results were saved to {rescue} instead") from None
 
 
-def _record_videos(args, document, tiers, agents) -> None:
+def _record_videos(args, document, tiers, agents, step_timeout) -> None:
     """Re-run the first --videos episodes of every agent with a recorder attached.
 
     Episodes are deterministic for a (tier, world seed, agent), so each video is the
     episode the bench scored; the outcome and step count are checked against the record.
     """
     scored = {(r["tier"], r["tier_version"], r["agent"], r["world_seed"]): r for r in document["records"]}
-    step_timeout = check_step_timeout(args.agent_step_timeout)
     for tier in tiers:
         for agent in agents:
             policy = bench.load_agent_guarded(agent, tier, step_timeout)
