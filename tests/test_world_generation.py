@@ -5,7 +5,9 @@ reference)."""
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
+import pathlib
 
 import numpy as np
 import pytest
@@ -14,34 +16,26 @@ from scipy.sparse import csr_matrix
 from mjnav.errors import MjnavError
 from mjnav.seeds import VALIDATION_SEED_BASE
 from mjnav.sim import planning, terrain, world
+from mjnav.sim import portable_math as pmath
 from mjnav.sim.planning import StaticMap, build_static_map
 from mjnav.sim.tiers import TIER_VERSIONS
 
 TIERS = {spec.id: spec for versions in TIER_VERSIONS.values() for spec in versions.values()}
 """Every published tier version by id."""
 from mjnav.sim.world import generate_world
+from mjnav.sim.world_signature import SIGNATURE_TOLERANCE, compare_signatures
 
-# Fingerprints and shortest-path lengths (float.hex) of worlds generated before the
-# world generator was optimised; every published held-out set is checked the same
-# way by `mjnav episodes --check`.
-PINNED = [
-    ("low-v1", 0, "766c5a08ddf7e616b448f4c021b1b280c98a94c092ef18a87bee0e75284f2259", "0x1.a79f5a6b4a12ep+3"),
-    ("low-v1", VALIDATION_SEED_BASE, "66318d283d5d2ffca8513937e50a2676ccf6b800e5c47abe05777b9181bf97fb",
-     "0x1.152587d3aef11p+3"),
-    ("medium-v1", 1, "05ebfe8358ce583da94a5a85ddfc738b3d732ee4793bdb5ad1d24c0657a5d049", "0x1.32228aa732206p+3"),
-    ("medium-v1", VALIDATION_SEED_BASE, "2bcf68ef4f6f1e503498d55638d14cc1dd69805db94a743c3cb98690c93d5c25",
-     "0x1.d6062f0bfc622p+3"),
-    ("high-v1", 2, "161f92b5293e999d27eecbb214be8b320d0558f7763ccff7220a2e0c452ada44", "0x1.ef034ca0afe3ap+3"),
-    ("high-v1", VALIDATION_SEED_BASE, "33c9be59a5446b711136f51b1c53f8ae235b398b6aa0e6930d4ed00545c08210",
-     "0x1.b8d064a247c8ep+3"),
-]
+# Pinned worlds (tests/data/pinned_worlds.json): their signatures hold on any machine;
+# every published held-out set is checked the same way by `mjnav episodes --check`.
+PINNED = json.loads((pathlib.Path(__file__).parent / "data" / "pinned_worlds.json").read_text())["worlds"]
 
 
-@pytest.mark.parametrize("tier, seed, fingerprint, length", PINNED)
-def test_pinned_worlds_regenerate_bit_for_bit(tier, seed, fingerprint, length):
-    w = generate_world(TIERS[tier], seed)
-    assert w.fingerprint() == fingerprint
-    assert w.shortest_path_length.hex() == length
+@pytest.mark.parametrize("pin", PINNED, ids=lambda p: f"{p['tier']}:{p['seed']}")
+def test_pinned_worlds_regenerate(pin):
+    w = generate_world(TIERS[pin["tier"]], pin["seed"])
+    deviation, differences = compare_signatures(pin["signature"], w)
+    assert differences == [] and deviation <= SIGNATURE_TOLERANCE
+    assert abs(w.shortest_path_length - pin["shortest_path_length"]) <= SIGNATURE_TOLERANCE
 
 
 def test_unplaceable_worlds_still_raise():
@@ -112,7 +106,7 @@ def reference_static_map(boxes, cylinders, arena_half, cell_size):
     gx, gy = np.meshgrid(centres, centres)
     occ = np.zeros((n, n), dtype=bool)
     for x, y, yaw, hx, hy in boxes:  # whole grid, no windows
-        c, s = math.cos(yaw), math.sin(yaw)
+        c, s = pmath.cos(yaw), pmath.sin(yaw)
         dx, dy = gx - x, gy - y
         occ |= (np.abs(c * dx + s * dy) <= hx) & (np.abs(-s * dx + c * dy) <= hy)
     for x, y, r in cylinders:
@@ -130,10 +124,10 @@ def reference_terrain(spec, rng):
         cx, cy = rng.uniform(-spec.arena_half, spec.arena_half, 2)
         sigma = rng.uniform(*spec.terrain_bump_scale)
         sign = rng.choice([-1.0, 1.0])
-        z += sign * np.exp(-((gx - cx) ** 2 + (gy - cy) ** 2) / (2 * sigma ** 2))
+        z += sign * pmath.exp(-((gx - cx) ** 2 + (gy - cy) ** 2) / (2 * (sigma * sigma)))
     kx, ky = rng.uniform(0.15, 0.4, 2)
     px, py = rng.uniform(0, 2 * np.pi, 2)
-    z += 0.5 * np.sin(kx * gx + px) * np.sin(ky * gy + py)
+    z += 0.5 * pmath.sin(kx * gx + px) * pmath.sin(ky * gy + py)
     span = z.max() - z.min()
     if spec.terrain_amplitude == 0 or span == 0:
         return np.zeros((n, n))

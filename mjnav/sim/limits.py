@@ -26,6 +26,7 @@ import mujoco
 import numpy as np
 
 from mjnav.resources import mjcf_path
+from mjnav.sim import portable_math as pmath
 from mjnav.sim.tiers import RobotSpec
 
 
@@ -84,10 +85,10 @@ def climbable_grade(mu: float, robot: RobotSpec = RobotSpec()) -> float:
     """
     body = robot_body()
     k = (robot.wheel_radius + body.com_height) / body.caster_distance
-    grade = math.atan(mu / (1.0 + mu * k))
+    grade = pmath.arctan(mu / (1.0 + mu * k))
     motor = 2.0 * body.wheel_torque / robot.wheel_radius / (body.mass * 9.81)
     if motor < 1.0:
-        grade = min(grade, math.asin(motor))
+        grade = min(grade, pmath.arctan(motor / math.sqrt(1.0 - motor * motor)))  # asin, without libm
     return grade
 
 
@@ -98,7 +99,7 @@ def tip_angle(robot: RobotSpec = RobotSpec()) -> float:
     65.4 deg for this robot; measured at rest on a side slope with mu 3, it holds
     at 65 deg and rolls over at 66."""
     body = robot_body()
-    return math.atan((robot.wheelbase / 2.0) / (robot.wheel_radius + body.com_height))
+    return pmath.arctan((robot.wheelbase / 2.0) / (robot.wheel_radius + body.com_height))
 
 
 def slide_angle(mu: float) -> float:
@@ -106,7 +107,7 @@ def slide_angle(mu: float) -> float:
     casters, on the centre line, carry no load across the slope; the wheels carry
     it all). Measured at rest with mu 1.2: holds at 50 deg, slides at 51 (formula
     50.2)."""
-    return math.atan(mu)
+    return pmath.arctan(float(mu))
 
 
 def roll_limit(mu: float, robot: RobotSpec = RobotSpec()) -> float:
@@ -120,8 +121,8 @@ def traversable_slope(mu, robot: RobotSpec = RobotSpec()) -> np.ndarray:
     mu = np.asarray(mu, float)
     body = robot_body()
     k = (robot.wheel_radius + body.com_height) / body.caster_distance
-    climb = np.arctan(mu / (1.0 + mu * k))
-    return np.minimum(climb, np.minimum(np.arctan(mu), tip_angle(robot)))
+    climb = pmath.arctan(mu / (1.0 + mu * k))
+    return np.minimum(climb, np.minimum(pmath.arctan(mu), tip_angle(robot)))
 
 
 def step_limit(mu, cell: float, robot: RobotSpec = RobotSpec()) -> np.ndarray:

@@ -17,6 +17,8 @@ from scipy import ndimage
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
+from mjnav.sim import portable_math as pmath
+
 _NEIGHBOURS = [(-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1)]
 
 
@@ -95,9 +97,9 @@ class StaticMap:
         if not len(d):
             return np.zeros(0, dtype=bool)
         step = 0.5 * self.cell_size
-        # The segment's length as np.linalg.norm computes it for one vector (sqrt of
-        # x.dot(x)), row by row: a vectorised sum of squares may round differently.
-        counts = [max(2, math.ceil(math.sqrt(v.dot(v)) / step) + 1) for v in d]
+        # Segment lengths from squares and one add (no BLAS dot: its kernel, and so its
+        # last bit, depends on the CPU).
+        counts = [max(2, math.ceil(pmath.hypot(dx, dy) / step) + 1) for dx, dy in d.tolist()]
         t = np.concatenate([_unit_samples(n) for n in counts])
         pts = a + t[:, None] * np.repeat(d, counts, axis=0)
         rows, cols = self.world_to_cells(pts)
@@ -157,7 +159,7 @@ def build_static_map(boxes, cylinders, arena_half: float, cell_size: float, bloc
         return slice(r0, r1), slice(c0, c1)
 
     for x, y, yaw, hx, hy in boxes:
-        c, s = math.cos(yaw), math.sin(yaw)
+        c, s = pmath.cos(yaw), pmath.sin(yaw)
         # The rotated box's axis-aligned half extents: for the long arena and passage
         # walls far tighter than the bounding circle (10 m -> the whole grid).
         w = window(x, y, abs(c) * hx + abs(s) * hy, abs(s) * hx + abs(c) * hy)
@@ -188,7 +190,7 @@ def _grid_moves(rows: int, cols: int, cell_size: float):
     dst = np.empty((rows, cols, len(_NEIGHBOURS)), dtype=np.int32)
     for k, (di, dj) in enumerate(_NEIGHBOURS):
         dst[:, :, k] = cell + (di * cols + dj)
-    step = np.array([cell_size * math.hypot(di, dj) for di, dj in _NEIGHBOURS])
+    step = np.array([cell_size * pmath.hypot(float(di), float(dj)) for di, dj in _NEIGHBOURS])
     weight = np.tile(step, rows * cols)
     dst = dst.ravel()
     dst.flags.writeable = weight.flags.writeable = False
@@ -312,7 +314,8 @@ def path_length(points) -> float:
     pts = np.asarray(points, float)
     if len(pts) < 2:
         return 0.0
-    return float(np.sum(np.linalg.norm(np.diff(pts, axis=0), axis=1)))
+    d = np.diff(pts, axis=0)
+    return float(np.sum(pmath.hypot(d[:, 0], d[:, 1])))
 
 
 def shortest_path_length(static_map: StaticMap, start_xy, goal_xy, radius: float, field=None) -> float:
@@ -323,5 +326,6 @@ def shortest_path_length(static_map: StaticMap, start_xy, goal_xy, radius: float
     path = shortest_path(static_map, start_xy, goal_xy, radius, field)
     if path is None:
         return math.inf
-    straight = float(np.linalg.norm(np.asarray(goal_xy, float) - np.asarray(start_xy, float)))
+    dx, dy = (np.asarray(goal_xy, float) - np.asarray(start_xy, float)).tolist()
+    straight = pmath.hypot(dx, dy)
     return max(path_length(path), straight)

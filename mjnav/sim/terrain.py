@@ -11,6 +11,7 @@ import math
 
 import numpy as np
 
+from mjnav.sim import portable_math as pmath
 from mjnav.sim.tiers import TierSpec
 
 
@@ -53,18 +54,18 @@ def generate_terrain(spec: TierSpec, rng: np.random.Generator) -> np.ndarray:
             continue  # flat terrain: only the draws matter (the rest of the world uses the stream)
         np.add((coords - cx)[None, :] ** 2, (coords - cy)[:, None] ** 2, out=d2)
         # -(d2) / q == d2 / -q exactly (IEEE rounding is symmetric in sign).
-        np.divide(d2, -(2 * sigma ** 2), out=d2)
+        np.divide(d2, -(2 * (sigma * sigma)), out=d2)
         # sign is exactly +1.0 or -1.0: adding sign * bump is adding or subtracting it.
         if sign > 0:
-            z += np.exp(d2)
+            z += pmath.exp(d2)
         else:
-            z -= np.exp(d2)
+            z -= pmath.exp(d2)
     # A long-wavelength roll on top of the hills.
     kx, ky = rng.uniform(0.15, 0.4, 2)
     px, py = rng.uniform(0, 2 * np.pi, 2)
     if flat:
         return np.zeros((n, n))
-    z += (0.5 * np.sin(kx * coords + px))[None, :] * np.sin(ky * coords + py)[:, None]
+    z += (0.5 * pmath.sin(kx * coords + px))[None, :] * pmath.sin(ky * coords + py)[:, None]
     low = z.min()
     span = z.max() - low
     if span == 0:
@@ -86,7 +87,7 @@ def _local_frame(coords, centre, yaw):
     """(u, v): grid coordinates in a frame at ``centre`` rotated by ``yaw`` (u along yaw)."""
     x = coords[None, :] - centre[0]
     y = coords[:, None] - centre[1]
-    c, s = math.cos(yaw), math.sin(yaw)
+    c, s = pmath.cos(yaw), pmath.sin(yaw)
     return c * x + s * y, -s * x + c * y
 
 
@@ -102,7 +103,7 @@ def _mesa(rng, spec, coords):
     height = rng.uniform(*f.mesa_height)
     grade = math.radians(rng.uniform(*f.ramp_grade_deg))
     u, v = _local_frame(coords, centre, yaw)
-    run = height / math.tan(grade)
+    run = height / pmath.tan(grade)
     # Plateau |u| <= a, |v| <= b; the +u side descends as a ramp of the drawn grade,
     # the other three sides are cliffs (one heightfield cell wide).
     cell = spec.map_cell
@@ -125,7 +126,7 @@ def _ridge(rng, spec, coords):
     yaw = rng.uniform(0, np.pi)
     length = rng.uniform(3.0, 7.0)
     height = rng.uniform(*f.ridge_height)
-    slope = math.tan(math.radians(rng.uniform(*f.ridge_slope_deg)))
+    slope = pmath.tan(math.radians(rng.uniform(*f.ridge_slope_deg)))
     u, v = _local_frame(coords, centre, yaw)
     top = 0.15  # half-width of the crest, m
     across = height - slope * np.maximum(np.abs(v) - top, 0.0)
@@ -164,7 +165,7 @@ def _crater(rng, spec, coords):
     y = coords[:, None] - centre[1]
     rho = np.sqrt(x * x + y * y) / radius
     bowl = -depth * np.clip(1.0 - rho * rho, 0.0, None)
-    rim = 0.3 * depth * np.exp(-((rho - 1.0) * radius / 0.3) ** 2)
+    rim = 0.3 * depth * pmath.exp(-((rho - 1.0) * radius / 0.3) ** 2)
     return bowl + rim
 
 
@@ -190,7 +191,7 @@ def _boulders(rng, spec, coords):
     for _ in range(f.boulders_per_field):
         r = radius * math.sqrt(rng.uniform())
         a = rng.uniform(0, 2 * np.pi)
-        bx, by = centre[0] + r * math.cos(a), centre[1] + r * math.sin(a)
+        bx, by = centre[0] + r * pmath.cos(a), centre[1] + r * pmath.sin(a)
         size = rng.uniform(*f.boulder_radius)
         height = rng.uniform(*f.boulder_height)
         x = coords[None, :] - bx

@@ -33,6 +33,7 @@ import numpy as np
 from scipy import ndimage
 
 from mjnav.sim import limits
+from mjnav.sim import portable_math as pmath
 from mjnav.sim.tiers import TierSpec
 
 SMOOTHING_POINTS = 5
@@ -87,7 +88,7 @@ def traversability_map(heights: np.ndarray, friction: np.ndarray, spec: TierSpec
     cell = spec.map_cell
     smooth = ndimage.uniform_filter(heights, SMOOTHING_POINTS, mode="nearest")
     gy, gx = np.gradient(smooth, cell)
-    slope_points = np.arctan(np.hypot(gx, gy))
+    slope_points = pmath.arctan(pmath.hypot(gx, gy))
     rough_points = _jaggedness(heights)
     slope = _cells(slope_points, np.maximum)
     roughness = _cells(rough_points, np.maximum)

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mjnav.errors import MjnavError
+from mjnav.sim import portable_math as pmath
 from mjnav.sim.planning import StaticMap, build_static_map, distance_field, shortest_path_length
 from mjnav.sim.terrain import generate_features, generate_terrain, terrain_height
 from mjnav.sim.tiers import TierSpec
@@ -173,7 +174,7 @@ def _static_obstacles(spec: TierSpec, rng: np.random.Generator):
                 yaw = rng.choice([0.0, np.pi / 2]) + rng.uniform(-0.3, 0.3)
                 cx, cy = _rot_free(rng, spec, length / 2 + 1.0)
                 span = 1.6 if kind == "chicane" else 0.0
-                c, s = math.cos(yaw), math.sin(yaw)
+                c, s = pmath.cos(yaw), pmath.sin(yaw)
                 normal = np.array([-s, c])
                 axis = np.array([c, s])
                 skeleton = np.array([cx, cy]) + np.linspace(-length / 2, length / 2, 25)[:, None] * axis
@@ -207,7 +208,7 @@ def _static_obstacles(spec: TierSpec, rng: np.random.Generator):
             size = rng.uniform(lo_size, hi_size)
             if i % 2 == 0:
                 hx, hy = size, rng.uniform(lo_size, hi_size)
-                r = math.hypot(hx, hy)
+                r = pmath.hypot(hx, hy)
             else:
                 hx = hy = r = size
             if clear(np.array([x, y]), r, 1.1):
@@ -273,7 +274,7 @@ def _pick_start_goal(spec, static_map, rng, debris_centres):
 
 def _unit_circle(n: int) -> np.ndarray:
     a = np.linspace(0, 2 * np.pi, n + 1)[:-1]
-    out = np.stack([np.cos(a), np.sin(a)], axis=-1)
+    out = np.stack([pmath.cos(a), pmath.sin(a)], axis=-1)
     out.flags.writeable = False
     return out
 
@@ -293,7 +294,7 @@ def _movers(spec, static_map, rng, start, goal):
             if kind == "shuttle":
                 ang = rng.uniform(0, np.pi)
                 half = rng.uniform(1.0, 2.5)
-                d = half * np.array([math.cos(ang), math.sin(ang)])
+                d = half * np.array([pmath.cos(ang), pmath.sin(ang)])
                 waypoints = np.stack([centre - d, centre + d])
             elif kind == "loop":
                 r = rng.uniform(0.8, 2.0)
@@ -302,7 +303,7 @@ def _movers(spec, static_map, rng, start, goal):
                 k = int(rng.integers(3, 5))
                 a = np.sort(rng.uniform(0, 2 * np.pi, k))
                 r = rng.uniform(1.0, 2.5, k)
-                waypoints = centre + r[:, None] * np.stack([np.cos(a), np.sin(a)], axis=-1)
+                waypoints = centre + r[:, None] * np.stack([pmath.cos(a), pmath.sin(a)], axis=-1)
             # One polyline serves the perimeter and the samples (MoverPath.positions
             # would rebuild it): the same segment lengths either way.
             pts, seg = _polyline(kind, waypoints)
@@ -313,9 +314,9 @@ def _movers(spec, static_map, rng, start, goal):
             r_, c_ = static_map.world_to_cells(samples)
             if (static_map.clearance[r_, c_] <= radius + 0.1).any():
                 continue
-            # Distances as np.linalg.norm computes them for one vector: sqrt(v.dot(v)).
+            # Distances without a BLAS dot product (its kernel depends on the CPU).
             to_start, to_goal = samples[0] - start, samples[0] - goal
-            if min(math.sqrt(to_start.dot(to_start)), math.sqrt(to_goal.dot(to_goal))) < MOVER_START_CLEARANCE + radius:
+            if min(pmath.hypot(*to_start.tolist()), pmath.hypot(*to_goal.tolist())) < MOVER_START_CLEARANCE + radius:
                 continue
             movers.append(MoverPath(kind, waypoints, float(speed), float(radius), phase))
             break
@@ -340,8 +341,8 @@ def _debris(spec, static_map, heights, rng):
             a = rng.uniform(0, 2 * np.pi)
             # Python floats: the same float64 products and sums as centre + r * [cos, sin].
             q = rng.normal(size=4)
-            q /= math.sqrt(q.dot(q))  # np.linalg.norm of a vector is sqrt(q.dot(q))
-            rocks.append([cx + r * math.cos(a), cy + r * math.sin(a), 0.0, *q])
+            q /= math.sqrt(pmath.sum_of_squares(q))  # not q.dot(q): BLAS kernels differ by CPU
+            rocks.append([cx + r * pmath.cos(a), cy + r * pmath.sin(a), 0.0, *q])
     rocks = np.array(rocks, dtype=float).reshape(-1, 7)
     if len(rocks):
         rocks[:, 2] = terrain_height(heights, spec, rocks[:, :2])
