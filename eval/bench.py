@@ -32,12 +32,12 @@ from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 from tqdm import tqdm
 
-from mjnav import __version__
+from mjnav import __version__, provenance
 from mjnav.agents.registry import PRIVILEGED_NOTES, display_name, is_privileged
 from mjnav.envs.dm import make_env
 from mjnav.errors import MjnavError
 from mjnav.eval import ray_backend
-from mjnav.eval.episodes import benchmark_changed, load_episode_set
+from mjnav.eval.episodes import EpisodeSet, check_world, load_episode_set
 from mjnav.eval.metrics import aggregate
 from mjnav.eval.records import EpisodeRecord
 from mjnav.eval.rollout import DEFAULT_AGENT_STEP_TIMEOUT_S, check_step_timeout, load_agent_guarded, run_episode
@@ -59,28 +59,28 @@ BACKENDS = ("process", "ray")
 """Where the bench's chunks run: a local process pool, or Ray tasks (the ``ray`` extra)."""
 
 
-def run_chunk(tier: str, seeds: Sequence[int], fingerprints: Sequence[str], agents: Sequence[str],
+def run_chunk(tier: str, episode_set: EpisodeSet, agents: Sequence[str],
               on_episode: Optional[Callable[[], None]] = None,
               agent_step_timeout: Optional[float] = DEFAULT_AGENT_STEP_TIMEOUT_S) -> list[dict]:
     """Run every agent on the given held-out episodes of one tier, in one process.
 
-    Checks each world's fingerprint against the published set, so a changed
-    generator is caught here as well as by the loader. Returns record dicts in
+    Checks each world against its entry in ``episode_set`` (bit for bit, or its
+    signature within the tolerance), so a changed benchmark is caught here as well
+    as by the loader. Returns record dicts in
     (agent, episode) order. An agent that fails, exits or hangs past
     ``agent_step_timeout`` seconds on one step raises one MjnavError (see ``run_episode``).
     """
-    env = make_env(tier, world_seeds=list(seeds))
-    set_id = get_tier(tier).id
+    env = make_env(tier, world_seeds=list(episode_set.seeds))
+    spec = get_tier(tier)
     out = []
     for agent in agents:
         policy = load_agent_guarded(agent, tier, agent_step_timeout)
-        for seed, expected in zip(seeds, fingerprints):
+        for i, seed in enumerate(episode_set.seeds):
             record = run_episode(env, policy, agent, step_timeout=agent_step_timeout)
             world = env.task.world
             if world.seed != seed:
                 raise RuntimeError(f"episode ran world seed {world.seed}, expected {seed}")
-            if world.fingerprint() != expected:
-                raise benchmark_changed(set_id, seed, "fingerprint mismatch")
+            check_world(episode_set, spec, i, world)
             out.append(record.to_dict())
             if on_episode is not None:
                 on_episode()
@@ -97,8 +97,8 @@ def _init_worker(progress_queue) -> None:
     torch.set_num_threads(1)
 
 
-def _worker_chunk(tier, seeds, fingerprints, agents, agent_step_timeout):
-    return run_chunk(tier, seeds, fingerprints, agents, on_episode=lambda: _progress_queue.put(1),
+def _worker_chunk(tier, episode_set, agents, agent_step_timeout):
+    return run_chunk(tier, episode_set, agents, on_episode=lambda: _progress_queue.put(1),
                      agent_step_timeout=agent_step_timeout)
 
 
@@ -158,8 +158,8 @@ def run_bench(tiers: Sequence[str], agents: Sequence[str], episodes: int | None 
         workers = workers or cpus
         chunks = [(tier, list(range(k, len(s), min(workers, len(s)))))
                   for tier, s in sets.items() for k in range(min(workers, len(s)))]
-        jobs = [dict(tier=tier, seeds=[sets[tier].seeds[i] for i in idx], agents=agents,
-                     fingerprints=[sets[tier].fingerprints[i] for i in idx], agent_step_timeout=agent_step_timeout)
+        jobs = [dict(tier=tier, episode_set=sets[tier].subset(idx), agents=agents,
+                    agent_step_timeout=agent_step_timeout)
                 for tier, idx in chunks]
         bar = tqdm(total=total, desc="mjnav bench", unit="ep", file=sys.stderr) if progress else None
         try:
@@ -239,6 +239,8 @@ def results_document(records: list[dict], sets: dict, agents: Sequence[str], wor
                        "episodes": len(episode_set), "agents": per_agent}
     return {
         "mjnav_version": __version__,
+        # Package versions, CPU, SIMD level and world-generator digest (issue 20).
+        "environment": provenance.environment(),
         "agents": list(agents),
         # Reference ceilings that read the privileged info["world"]: not competitors.
         "privileged_agents": {a: PRIVILEGED_NOTES[a] for a in agents if is_privileged(a)},

@@ -52,11 +52,16 @@ def test_fingerprint_check_catches_a_changed_world(tmp_path):
     changed = get_tier("low-v1", n_static=4)
     with pytest.raises(MjnavError, match="benchmark changed.*bump the version"):
         episodes.load_episode_set(changed, directory=tmp_path)
-    # A tampered file is caught the same way.
+    # A bit-level fingerprint that differs alone is not a changed world: the signature decides.
     doc = json.loads(path.read_text())
     doc["episodes"][1]["fingerprint"] = "0" * 64
     path.write_text(json.dumps(doc))
-    with pytest.raises(MjnavError, match="world seed .* regenerates a different world"):
+    assert len(episodes.load_episode_set("low-v1", directory=tmp_path)) == 2
+    # A signature moved by 1 mm is: the error names the part and the size.
+    doc["episodes"][1]["signature"]["cylinders"][0] += 1e-3
+    path.write_text(json.dumps(doc))
+    with pytest.raises(MjnavError, match=r"world seed .* differs from the published world: cylinders "
+                                         r"\(cylinder 0 at .*\) off by 1\.0e-03"):
         episodes.load_episode_set("low-v1", directory=tmp_path)
     # Only the first episode is asked for: it still matches.
     assert len(episodes.load_episode_set("low-v1", 1, directory=tmp_path)) == 1

@@ -20,7 +20,8 @@ SOURCES = {"mjnav": ROOT / "mjnav", "mjnav.tasks": ROOT / "tasks", "mjnav.agents
 
 # Lowest first. A module may import its own layer and the layers below it.
 LAYERS = (
-    ("foundation", ("mjnav.errors", "mjnav.io", "mjnav.seeds", "mjnav.resources", "mjnav.assets", "mjnav.supervisor")),
+    ("foundation", ("mjnav.errors", "mjnav.io", "mjnav.seeds", "mjnav.resources", "mjnav.assets", "mjnav.supervisor",
+                    "mjnav.provenance")),
     ("simulation", ("mjnav.sim",)),
     ("task", ("mjnav.tasks",)),
     # The package root re-exports the front-ends' make_env, so importing it counts as a front-end import.

@@ -11,7 +11,7 @@ import os
 from pathlib import Path
 
 from mjnav.errors import MjnavError
-from mjnav.eval.episodes import EPISODES_DIR, SPLITS, load_episode_set, write_episode_set
+from mjnav.eval.episodes import EPISODES_DIR, SPLITS, load_episode_set, verify_episode_set, write_episode_set
 from mjnav.sim.tiers import TIER_HELP, expand_tiers
 
 
@@ -29,7 +29,8 @@ def add_parser(subparsers) -> None:
     p.add_argument("--episodes", type=int, default=None,
                    help="episodes per set when writing (default: 100 for test, 50 for validation)")
     p.add_argument("--check", action="store_true",
-                   help="regenerate every world of the published sets and compare fingerprints")
+                   help="regenerate every world of the published sets and compare them with their entries "
+                        "(bit for bit, else within the signature tolerance)")
     p.add_argument("--dir", default=EPISODES_DIR, metavar="DIR",
                    help="folder of the sets (default: the installed eval/episode_sets)")
     p.add_argument("--overwrite", action="store_true",
@@ -51,8 +52,10 @@ def run(args) -> int:
             raise MjnavError(f"--dir {str(directory)!r} is not writable")
     for tier in tiers:
         if args.check:
-            episode_set = load_episode_set(tier, verify=True, directory=args.dir, split=args.split)
-            print(f"{episode_set.id}: {len(episode_set)} episodes regenerate their published worlds")
+            episode_set = load_episode_set(tier, verify=False, directory=args.dir, split=args.split)
+            check = verify_episode_set(episode_set)
+            print(f"{episode_set.id}: {len(episode_set)} episodes regenerate their published worlds "
+                  f"({check.describe()})")
         else:
             print(write_episode_set(tier, args.episodes, directory=args.dir, overwrite=args.overwrite,
                                     split=args.split))
