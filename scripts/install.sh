@@ -14,9 +14,14 @@ PY="${PYTHON:-python3}"
 python -m pip install -q --upgrade pip
 # Pinned first: an unpinned torch resolves to a multi-GB CUDA build.
 python -m pip install -q "torch==2.13.0"
+# Every package at the exact version of the lock file (the same physics on every install;
+# README, "Reproducibility", says how to move it forward), then mjnav itself without
+# resolving again.
+python -m pip install -q -r requirements.lock
 # setuptools prints an information notice ("Editable installation ... folders with the
 # same name as your package") for every editable install of a package-dir layout like
 # ours; it is expected and not a problem, so it is filtered here (and only here).
 # The ray extra is installed too, so that the Ray bench tests run for real (CI runs this script).
-PYTHONWARNINGS="ignore:Editable installation" python -m pip install -q -e ".[test,ray]"
+PYTHONWARNINGS="ignore:Editable installation" python -m pip install -q --no-deps -e ".[test,ray]"
+python -m pip check >/dev/null || { python -m pip check; exit 1; }
 echo "mjnav installed in .venv"

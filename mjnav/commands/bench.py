@@ -11,6 +11,7 @@ import time
 
 import torch
 
+from mjnav import provenance
 from mjnav.agents.registry import SHIPPED_AGENTS, available_agents
 from mjnav.commands.video_options import add_video_arguments, record_videos_for_bench, videos_requested
 from mjnav.errors import MjnavError
@@ -105,6 +106,9 @@ def run(args) -> int:
                 agents.append(name)
     n_videos = videos_requested(args)  # validates the video options and creates --video-dir
     torch.set_num_threads(1)
+    warning = provenance.simulator_warning()
+    if warning is not None:
+        print(warning, file=sys.stderr)
 
     started = time.time()
     document = bench.run_bench(tiers, agents, episodes=episodes, workers=workers,

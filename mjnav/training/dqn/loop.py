@@ -21,6 +21,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
+from mjnav import provenance
 from mjnav.agents.dqn import with_frame_stack
 from mjnav.io import write_bytes_atomic
 from mjnav.sim.tiers import get_tier
@@ -153,6 +154,8 @@ def train(cfg: DQNConfig | None = None, out_dir: "str | Path | None" = None, res
         "policy_s": type(parts.policy).seconds if parts.env is not None else None,
         "best_mean_val_spl": state.best_spl if math.isfinite(state.best_spl) else None,
         "final_return_mean100": float(np.mean(returns[-100:])) if returns else None,
+        # Package versions, CPU and numeric kernels of this call (issue 20).
+        "environment": provenance.environment(),
     })
     if progress:
         print(f"dqn: {state.episodes} episodes, {state.frames} frames, {wall:.0f} s this call; run in {run_dir}")

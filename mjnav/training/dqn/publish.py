@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from mjnav import provenance
 from mjnav.agents.dqn import WEIGHTS_DIR, WEIGHTS_FORMAT, weights_manifest
 from mjnav.io import write_bytes_atomic
 from mjnav.sim.tiers import TIERS, resolve_tier
@@ -50,6 +51,7 @@ def publish_weights(run_dir: "str | Path", command: str, note: str = "", dest_di
         "config": cfg.to_dict(),
         "wall_time_s": round(float(counters.get("wall_s", 0.0)), 1),
         "machine": machine_description(),
+        "environment": provenance.environment(),
         "episodes": int(counters["episodes"]),
         "frames": int(counters["frames"]),
         "updates": int(counters["updates"]),
