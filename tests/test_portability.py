@@ -215,8 +215,7 @@ _CHECK_ALL = ["episodes", "--tier", "all", "--check"], ["episodes", "--tier", "a
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("settings", [{}] + kernel_settings(),
-                         ids=lambda s: ",".join(f"{k}={v}" for k, v in s.items()) or "default")
+@pytest.mark.parametrize("settings", kernel_settings(), ids=lambda s: ",".join(f"{k}={v}" for k, v in s.items()))
 def test_every_published_set_checks_under_other_kernels(settings):
     env = {k: v for k, v in os.environ.items() if k not in ("OPENBLAS_CORETYPE", "NPY_DISABLE_CPU_FEATURES")}
     env.update(settings)
