@@ -11,8 +11,10 @@ load while they are imported, is one such line too, for every command.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import os
+import signal
 import sys
 import warnings
 
@@ -102,16 +104,85 @@ def main(argv=None) -> int:
         module.add_parser(sub)
     args = parser.parse_args(argv)
     try:
-        return int(modules[args.command].run(args) or 0)
+        rc = int(modules[args.command].run(args) or 0)
+        sys.stdout.flush()  # here, so that a full disk behind stdout is one line too
+        return rc
     except MjnavError as e:
+        if isinstance(e, StreamError):
+            _silence_stdout()
         return _error(f"mjnav {args.command}", str(e))
     except BrokenPipeError:  # the reader of stdout went away (``mjnav bench | head``): stop quietly, as Unix tools do
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # so the exit's flush cannot fail again
+        _silence_stdout()
         return 128 + 13  # as if ended by SIGPIPE
+    except supervisor.Terminated as e:  # SIGTERM or SIGHUP: workers are ended; end as the signal would
+        supervisor.remove_temp_files()
+        with contextlib.suppress(Exception):
+            sys.stdout.flush()
+        signal.signal(e.signum, signal.SIG_DFL)
+        os.kill(os.getpid(), e.signum)
+        return 128 + e.signum
     except KeyboardInterrupt as e:  # a real Ctrl-C (an agent's own KeyboardInterrupt is an MjnavError)
         detail = f"; {' '.join(str(e).split())}" if str(e) else ""
         print(f"mjnav {args.command}: interrupted{detail}", file=sys.stderr)
         return 130
+
+
+class StreamError(MjnavError):
+    """Standard output could not be written (a full disk behind it, an I/O error)."""
+
+
+class _GuardedStdout:
+    """sys.stdout, but a failed write is one MjnavError (a reader that went away is still
+    BrokenPipeError: it ends the command quietly)."""
+
+    def __init__(self, stream):
+        self._stream = stream
+
+    def _guard(self, call, *args):
+        try:
+            return call(*args)
+        except BrokenPipeError:
+            raise
+        except OSError as e:
+            raise StreamError(f"cannot write to standard output ({e.strerror or e}); results given with "
+                              f"--json are written before the tables") from None
+
+    def write(self, text):  # noqa: D102
+        return self._guard(self._stream.write, text)
+
+    def flush(self):  # noqa: D102
+        return self._guard(self._stream.flush)
+
+    def __getattr__(self, name):
+        return getattr(self._stream, name)
+
+
+def _silence_stdout() -> None:
+    # Whatever is still buffered for stdout cannot be written: drop it, so that the
+    # interpreter's exit does not fail on it again.
+    try:
+        os.dup2(os.open(os.devnull, os.O_WRONLY), 1)
+    except OSError:
+        pass
+
+
+def _fd_open(fd: int) -> bool:
+    try:
+        os.fstat(fd)
+    except OSError:
+        return False
+    return True
+
+
+def _startup_problem() -> "str | None":
+    """Why the command cannot start at all (None when it can): checked before any import."""
+    try:
+        os.getcwd()
+    except OSError:
+        return "the current directory no longer exists (it was deleted or moved); cd to an existing one"
+    if sys.stdout is None or not _fd_open(1):
+        return "standard output is closed; redirect it to a file or to /dev/null instead"
+    return None
 
 
 def entry(argv=None) -> int:
@@ -120,6 +191,15 @@ def entry(argv=None) -> int:
     line too (``MJNAV_SUPERVISE=0``: in this process)."""
     argv = sys.argv[1:] if argv is None else list(argv)
     command = f"mjnav {argv[0]}" if argv and argv[0] in COMMANDS else "mjnav"
+    if sys.stderr is None or not _fd_open(2):  # errors go nowhere, but the exit status still tells them
+        fd = os.open(os.devnull, os.O_WRONLY)
+        if fd != 2:
+            os.dup2(fd, 2)
+        sys.stderr = open(2, "w", closefd=False)
+    problem = _startup_problem()
+    if problem is not None:
+        return _error(command, problem)
+    sys.stdout = _GuardedStdout(sys.stdout)
     return supervisor.run(main, argv, command)
 
 

@@ -26,8 +26,30 @@ def _describe(flag: Optional[str], path) -> str:
     return f"{flag} {str(path)!r}" if flag else repr(str(path))
 
 
+def _check_name_lengths(p: Path, flag: str, what: str = "file") -> None:
+    # ENAMETOOLONG, told before any system call meets it: a component over the file
+    # system's NAME_MAX, or a whole path over PATH_MAX.
+    try:
+        name_max = os.pathconf(next((a for a in (p, *p.parents) if a.exists()), Path(".")), "PC_NAME_MAX")
+    except (OSError, ValueError, AttributeError):
+        name_max = 255
+    longest = max((len(os.fsencode(part)) for part in p.parts), default=0)
+    if longest > name_max or len(os.fsencode(str(p.absolute()))) >= 4096:
+        raise MjnavError(f"{flag} {str(p)[:60]!r}... is too long a {what} name (at most {name_max} bytes a "
+                         f"component, 4095 in all)")
+
+
+def _absolute(p: Path) -> Path:
+    # Fixed when the command starts: an agent that calls os.chdir later does not move it.
+    try:
+        return Path(os.path.abspath(p))
+    except OSError:  # the working directory was deleted
+        return p
+
+
 def check_output_path(path, flag: str, suffixes: Optional[Iterable[str]] = None) -> Path:
-    """Return ``path`` (``~`` expanded) if a file can be written there, else raise MjnavError.
+    """Return ``path`` (``~`` expanded, made absolute) if a file can be written there,
+    else raise MjnavError.
 
     Args:
       path: the output file.
@@ -37,11 +59,22 @@ def check_output_path(path, flag: str, suffixes: Optional[Iterable[str]] = None)
 
     The parent directory must exist (it is not created), be a directory and be
     writable; the path must not be an existing directory or a special file (which the
-    rename would replace).
+    rename would replace), nor an existing file this process may not write (a
+    read-only file is not silently replaced), nor too long a name.
     """
     if not isinstance(path, (str, os.PathLike)) or not str(path).strip():
         raise MjnavError(f"{flag} needs a file name, got {path!r}")
+    if "\0" in str(path):
+        raise MjnavError(f"{flag} {str(path)!r} holds a NUL character")
     p = Path(path).expanduser()
+    _check_name_lengths(p, flag)
+    try:
+        return _absolute(_check_output_path(p, flag, suffixes))
+    except OSError as e:  # whatever the checks could still meet (ELOOP, EACCES on a parent, ...)
+        raise MjnavError(f"cannot write {flag} {str(p)!r}: {e.strerror or e}") from None
+
+
+def _check_output_path(p: Path, flag: str, suffixes) -> Path:
     if suffixes is not None:
         allowed = tuple(s.lower().lstrip(".") for s in suffixes)
         if p.suffix.lower().lstrip(".") not in allowed:
@@ -60,6 +93,8 @@ def check_output_path(path, flag: str, suffixes: Optional[Iterable[str]] = None)
         raise MjnavError(f"cannot write {flag} {str(p)!r}: directory {str(parent)!r} does not exist")
     if not os.access(parent, os.W_OK | os.X_OK):
         raise MjnavError(f"cannot write {flag} {str(p)!r}: directory {str(parent)!r} is not writable")
+    if p.is_file() and not os.access(p, os.W_OK):
+        raise MjnavError(f"{flag} {str(p)!r} is a read-only file; remove it or give another name")
     return p
 
 
@@ -71,7 +106,17 @@ def check_output_dir(path, flag: str) -> Path:
     or a nearest existing folder that is not writable, is refused."""
     if not isinstance(path, (str, os.PathLike)) or not str(path).strip():
         raise MjnavError(f"{flag} needs a directory name, got {path!r}")
+    if "\0" in str(path):
+        raise MjnavError(f"{flag} {str(path)!r} holds a NUL character")
     p = Path(path).expanduser()
+    _check_name_lengths(p, flag, "directory")
+    try:
+        return _absolute(_check_output_dir(p, flag))
+    except OSError as e:
+        raise MjnavError(f"{flag} {str(p)!r}: {e.strerror or e}") from None
+
+
+def _check_output_dir(p: Path, flag: str) -> Path:
     existing = next((a for a in (p, *p.parents) if a.exists()), None)
     if existing is not None and not existing.is_dir():
         where = "is a file" if existing == p else f"is under {str(existing)!r}, a file"
@@ -117,7 +162,8 @@ def write_bytes_atomic(path, data: bytes, flag: Optional[str] = None) -> Path:
             in_the_way = "; a file is in the way" if isinstance(e, (FileExistsError, NotADirectoryError)) else ""
             raise MjnavError(f"cannot write {_describe(flag, path)}: cannot create directory "
                              f"{str(path.parent)!r} ({e.strerror or e}{in_the_way})") from None
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+        # The pid in the name tells a later write which leftovers are a dead writer's.
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.{os.getpid()}.", dir=path.parent)
         tmp_name = tmp
         supervisor.temp_file(tmp)  # removed by the supervisor if this process dies
         with os.fdopen(fd, "wb") as f:
@@ -130,6 +176,7 @@ def write_bytes_atomic(path, data: bytes, flag: Optional[str] = None) -> Path:
             os.fsync(f.fileno())
         os.replace(tmp, path)
         tmp = None
+        _remove_dead_writers_temp_files(path)
     except OSError as e:
         raise MjnavError(f"cannot write {_describe(flag, path)}: {e.strerror or e or type(e).__name__}") from None
     finally:
@@ -141,6 +188,34 @@ def write_bytes_atomic(path, data: bytes, flag: Optional[str] = None) -> Path:
         if tmp_name is not None:
             supervisor.temp_file(tmp_name, open_=False)
     return path
+
+
+def _remove_dead_writers_temp_files(path: Path) -> None:
+    # Temp files of earlier writes of the same file whose process is gone (a kill -9
+    # mid-write): ``.<name>.<pid>.<8 characters>``.
+    prefix = f".{path.name}."
+    try:
+        entries = list(path.parent.iterdir())
+    except OSError:
+        return
+    for entry in entries:
+        rest = entry.name[len(prefix):] if entry.name.startswith(prefix) else ""
+        pid, _, tail = rest.partition(".")
+        if pid.isdigit() and len(tail) == 8 and int(pid) != os.getpid() and not _alive(int(pid)):
+            try:
+                entry.unlink()
+            except OSError:
+                pass
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except (PermissionError, OverflowError):
+        return True
+    return True
 
 
 def write_json_atomic(path, obj, flag: Optional[str] = None) -> Path:

@@ -115,14 +115,24 @@ def run(args) -> int:
                                progress=not args.no_progress, agent_step_timeout=step_timeout,
                                backend=args.backend, address=args.address)
     document["command"] = "mjnav bench " + " ".join(_argv_of(args, document["workers"]))
+    # The results file first: a standard output that fails (a full disk) must not lose it.
+    # A results file that fails is reported after the tables, which still show the results.
+    written = json_error = None
+    if json_path is not None:
+        try:
+            written = _write_results(json_path, document)
+        except MjnavError as e:
+            json_error = e
     for tier in tiers:
         print(bench.format_table(document, tier))
         print()
     if len(tiers) > 1:
         print(bench.format_tier_success_table(document))
         print()
-    if json_path is not None:
-        print(f"results: {_write_results(json_path, document)}")
+    if json_error is not None:
+        raise json_error
+    if written is not None:
+        print(f"results: {written}")
     if plot_path is not None:
         print(f"plot: {bench.plot_results(document, plot_path, '--plot')}")
     if n_videos:

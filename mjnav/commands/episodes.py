@@ -11,6 +11,7 @@ import os
 from pathlib import Path
 
 from mjnav.errors import MjnavError
+from mjnav.io import check_output_dir
 from mjnav.eval.episodes import EPISODES_DIR, SPLITS, load_episode_set, verify_episode_set, write_episode_set
 from mjnav.sim.tiers import TIER_HELP, expand_tiers
 
@@ -45,11 +46,9 @@ def run(args) -> int:
     if not str(args.dir).strip():
         raise MjnavError("--dir needs a folder (an empty name would mean the current one)")
     if not args.check:  # before any world is generated; a missing --dir is created
-        directory = Path(args.dir).expanduser()
-        if directory.exists() and not directory.is_dir():
-            raise MjnavError(f"--dir {str(directory)!r} is not a directory")
-        if directory.is_dir() and not os.access(directory, os.W_OK | os.X_OK):
-            raise MjnavError(f"--dir {str(directory)!r} is not writable")
+        check_output_dir(args.dir, "--dir")
+    elif len(os.fsencode(str(args.dir))) >= 4096 or any(len(os.fsencode(p)) > 255 for p in Path(args.dir).parts):
+        raise MjnavError(f"--dir {str(args.dir)[:60]!r}... is too long a directory name")
     for tier in tiers:
         if args.check:
             episode_set = load_episode_set(tier, verify=False, directory=args.dir, split=args.split)

@@ -24,14 +24,23 @@ def add_parser(sub):
                    help="--train: frames of each end-to-end training measurement (default 16000)")
 
 
+MAX_STEPS = 1_000_000
+"""Upper bound on ``--steps`` and ``--frames``."""
+
+
 def run(args) -> int:
     """Measure env speed (or, with ``--train``, DQN training speed) per tier; print and optionally save."""
     tiers = expand_tiers(args.tier)
     if args.steps <= 0:
         raise MjnavError(f"--steps must be positive, got {args.steps}")
+    if args.steps > MAX_STEPS:  # at a few hundred steps per second, more would run for days
+        raise MjnavError(f"--steps must be at most {MAX_STEPS} (about an hour per tier at this machine's few hundred "
+                         f"control steps per second), got {args.steps}")
     json_path = None if args.json is None else check_output_path(args.json, "--json")  # before measuring
     if args.frames <= 0:
         raise MjnavError(f"--frames must be positive, got {args.frames}")
+    if args.frames > MAX_STEPS:
+        raise MjnavError(f"--frames must be at most {MAX_STEPS} (hours of training per tier), got {args.frames}")
     if args.train:
         results = []
         for t in tiers:

@@ -13,6 +13,7 @@ from typing import Callable, Optional
 
 from mjnav.envs.dm import make_env
 from mjnav.errors import MjnavError
+from mjnav.io import check_output_dir
 from mjnav.eval.episodes import load_episode_set
 from mjnav.eval.rollout import DEFAULT_AGENT_STEP_TIMEOUT_S
 from mjnav.tools.gl import gl_backend
@@ -45,9 +46,8 @@ def videos_requested(args) -> int:
     count = 1 if count is None else count
     if count < 0:
         raise MjnavError(f"--videos must be >= 0, got {count}")
-    video_dir = Path(video_dir).expanduser()
-    if video_dir.exists() and not video_dir.is_dir():
-        raise MjnavError(f"--video-dir {str(video_dir)!r} is not a directory")
+    video_dir = check_output_dir(video_dir, "--video-dir")
+    args.video_dir = video_dir  # absolute: an agent that changes directory does not move the videos
     try:
         video_dir.mkdir(parents=True, exist_ok=True)
     except OSError as e:

@@ -25,6 +25,19 @@ from mjnav.eval.rollout import DEFAULT_AGENT_STEP_TIMEOUT_S, run_episode
 from mjnav.io import check_output_path, default_file_mode
 from mjnav.tools.scene import DEFAULT_HEIGHT, DEFAULT_WIDTH, EpisodeRenderer, check_frame_size, check_view
 
+MIN_FPS, MAX_FPS = 0.1, 240.0
+"""Video frame rates accepted (ffmpeg's H.264 encoder fails outside a sane range)."""
+def _check_complete_mp4(path) -> None:
+    """OSError unless ``path`` is an MP4 that ffmpeg finished: flushed to the disk and
+    holding its index (the ``moov`` box, written last; an encoder that met a full disk
+    leaves a file without it, and may still exit as if it succeeded)."""
+    with open(path, "rb+") as f:
+        os.fsync(f.fileno())
+        data = f.read()
+    if b"moov" not in data:
+        raise OSError(28, "the encoder did not finish the file (no MP4 index; is the disk full?)")
+
+
 HOLD_LAST_S = 1.0
 """The last frame is held this long so the outcome can be read."""
 
@@ -62,6 +75,8 @@ class EpisodeVideo:
         if fps is not None:
             if isinstance(fps, bool) or not isinstance(fps, (int, float)) or not math.isfinite(fps) or fps <= 0:
                 raise MjnavError(f"fps must be a positive number, got {fps!r}")
+            if not MIN_FPS <= fps <= MAX_FPS:  # the encoder refuses rates outside this range
+                raise MjnavError(f"fps must be between {MIN_FPS:g} and {MAX_FPS:g}, got {fps!r}")
         self.fps = fps
         self.agent_name = agent_name
         self.progress = progress
@@ -107,6 +122,7 @@ class EpisodeVideo:
             try:
                 self._writer.close()
                 self._writer = None
+                _check_complete_mp4(self._tmp)
                 try:
                     os.chmod(self._tmp, default_file_mode())  # mkstemp made it 0600
                 except OSError:  # a file system without Unix permissions
