@@ -13,15 +13,11 @@ import contextlib
 import io
 import json
 import math
-import multiprocessing
 import os
 import pathlib
-import queue
 import shutil
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
-from concurrent.futures.process import BrokenProcessPool
 from typing import Callable, Optional, Sequence
 
 import matplotlib
@@ -34,13 +30,13 @@ from tqdm import tqdm
 
 from mjnav import __version__, provenance
 from mjnav.agents.registry import PRIVILEGED_NOTES, display_name, is_privileged
-from mjnav.envs.dm import make_env
 from mjnav.errors import MjnavError
 from mjnav.eval import ray_backend
-from mjnav.eval.episodes import EpisodeSet, check_world, load_episode_set
+from mjnav.eval.bench_pool import run_chunk, run_pool
+from mjnav.eval.episodes import load_episode_set
 from mjnav.eval.metrics import aggregate
 from mjnav.eval.records import EpisodeRecord
-from mjnav.eval.rollout import DEFAULT_AGENT_STEP_TIMEOUT_S, check_step_timeout, load_agent_guarded, run_episode
+from mjnav.eval.rollout import DEFAULT_AGENT_STEP_TIMEOUT_S, check_step_timeout, load_agent_guarded
 from mjnav.io import check_output_path, write_bytes_atomic
 from mjnav.sim.tiers import get_tier
 
@@ -59,49 +55,6 @@ BACKENDS = ("process", "ray")
 """Where the bench's chunks run: a local process pool, or Ray tasks (the ``ray`` extra)."""
 
 
-def run_chunk(tier: str, episode_set: EpisodeSet, agents: Sequence[str],
-              on_episode: Optional[Callable[[], None]] = None,
-              agent_step_timeout: Optional[float] = DEFAULT_AGENT_STEP_TIMEOUT_S) -> list[dict]:
-    """Run every agent on the given held-out episodes of one tier, in one process.
-
-    Checks each world against its entry in ``episode_set`` (bit for bit, or its
-    signature within the tolerance), so a changed benchmark is caught here as well
-    as by the loader. Returns record dicts in
-    (agent, episode) order. An agent that fails, exits or hangs past
-    ``agent_step_timeout`` seconds on one step raises one MjnavError (see ``run_episode``).
-    """
-    env = make_env(tier, world_seeds=list(episode_set.seeds))
-    spec = get_tier(tier)
-    out = []
-    for agent in agents:
-        policy = load_agent_guarded(agent, tier, agent_step_timeout)
-        for i, seed in enumerate(episode_set.seeds):
-            record = run_episode(env, policy, agent, step_timeout=agent_step_timeout)
-            world = env.task.world
-            if world.seed != seed:
-                raise RuntimeError(f"episode ran world seed {world.seed}, expected {seed}")
-            check_world(episode_set, spec, i, world)
-            out.append(record.to_dict())
-            if on_episode is not None:
-                on_episode()
-    return out
-
-
-_progress_queue = None
-
-
-def _init_worker(progress_queue) -> None:
-    # Spawned workers inherit the parent's environment (MUJOCO_GL included).
-    global _progress_queue
-    _progress_queue = progress_queue
-    torch.set_num_threads(1)
-
-
-def _worker_chunk(tier, episode_set, agents, agent_step_timeout):
-    return run_chunk(tier, episode_set, agents, on_episode=lambda: _progress_queue.put(1),
-                     agent_step_timeout=agent_step_timeout)
-
-
 def check_agent_names(agents: Sequence[str]) -> list[str]:
     """The agent names as a list; MjnavError when one is listed twice (each agent is
     evaluated once, and its results are keyed by its name)."""
@@ -111,14 +64,6 @@ def check_agent_names(agents: Sequence[str]) -> list[str]:
         raise MjnavError(f"agent {', '.join(map(repr, repeated))} is listed more than once; "
                          "list each agent once (duplicates are rejected, not merged)")
     return agents
-
-
-def _abort_pool(pool) -> None:
-    """Stop a failed bench at once: cancel the queued chunks, end the running workers."""
-    pool.shutdown(wait=False, cancel_futures=True)
-    for process in list((getattr(pool, "_processes", None) or {}).values()):
-        if process.is_alive():
-            process.terminate()
 
 
 def default_workers() -> int:
@@ -133,8 +78,8 @@ def run_bench(tiers: Sequence[str], agents: Sequence[str], episodes: int | None 
     sets of ``tiers``: ``episodes`` of each (default all), a tqdm bar on stderr if
     ``progress``, an agent call failing past ``agent_step_timeout`` s (None: no limit).
 
-    ``backend``: ``process``, a pool of ``workers`` local processes (one chunk per tier
-    runs in this process), or ``ray``, Ray tasks (:mod:`mjnav.eval.ray_backend`) on a
+    ``backend``: ``process``, a pool of ``workers`` local processes (at most one per core
+    and per episode of the largest set; one chunk per tier runs in this process), or ``ray``, Ray tasks (:mod:`mjnav.eval.ray_backend`) on a
     local runtime of ``workers`` CPUs or on the cluster at ``address``. ``workers``
     None: one per core (:func:`default_workers`), or per CPU of the cluster.
 
@@ -156,6 +101,9 @@ def run_bench(tiers: Sequence[str], agents: Sequence[str], episodes: int | None 
     with (ray_backend.runtime(None if address else workers or default_workers(), address)
           if backend == "ray" else contextlib.nullcontext(default_workers())) as cpus:
         workers = workers or cpus
+        # More processes than cores or than episodes in a set only cost start-up: the pool
+        # is capped at both (the document says what it ran with).
+        workers = min(workers, max(len(s) for s in sets.values()), cpus if backend == "process" else workers)
         chunks = [(tier, list(range(k, len(s), min(workers, len(s)))))
                   for tier, s in sets.items() for k in range(min(workers, len(s)))]
         jobs = [dict(tier=tier, episode_set=sets[tier].subset(idx), agents=agents,
@@ -168,43 +116,12 @@ def run_bench(tiers: Sequence[str], agents: Sequence[str], episodes: int | None 
             elif len(chunks) == len(sets):  # one chunk per tier: no process to start
                 results = [run_chunk(**job, on_episode=None if bar is None else bar.update) for job in jobs]
             else:
-                results = _run_pool(jobs, workers, bar)
+                results = run_pool(jobs, workers, bar)
         finally:
             if bar is not None:
                 bar.close()
     records = _reorder(chunks, results, sets, agents)
     return results_document(records, sets, agents, workers=workers, wall_time_s=time.time() - started)
-
-
-def _run_pool(jobs, workers: int, bar) -> list:
-    """The chunks' records, each chunk run by a pool of ``workers`` spawned processes."""
-    ctx = multiprocessing.get_context("spawn")
-    progress_queue = ctx.Queue()
-    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_init_worker,
-                             initargs=(progress_queue,)) as pool:
-        futures = [pool.submit(_worker_chunk, **job) for job in jobs]
-        try:
-            while not all(f.done() for f in futures):
-                # The first failed chunk ends the bench: its error is the one reported.
-                failed = next((f for f in futures if f.done() and f.exception() is not None), None)
-                if failed is not None:
-                    failed.result()
-                with contextlib.suppress(queue.Empty):
-                    progress_queue.get(timeout=0.2)
-                    if bar is not None:
-                        bar.update(1)
-            results = [f.result() for f in futures]
-        except BrokenProcessPool as e:
-            _abort_pool(pool)
-            raise MjnavError(f"a bench worker process died ({e}); an agent may have called "
-                             "os._exit or crashed the interpreter; run with --workers 1 to see "
-                             "which agent and episode") from None
-        except BaseException:
-            _abort_pool(pool)
-            raise
-    if bar is not None:
-        bar.update(bar.total - bar.n)
-    return results
 
 
 def _reorder(chunks, results, sets, agents) -> list[dict]:

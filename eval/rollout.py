@@ -10,6 +10,7 @@ MjnavError naming the agent, the tier and the world seed.
 from __future__ import annotations
 
 import math
+import os
 import signal
 import threading
 import time
@@ -27,6 +28,9 @@ from mjnav.tasks.spaces import N_ACTIONS
 
 DEFAULT_AGENT_STEP_TIMEOUT_S = 60.0
 """Wall-clock seconds one agent call (a step, or ``reset_episode``) may take by default."""
+MAX_AGENT_STEP_TIMEOUT_S = 86400.0
+"""The longest per-step limit accepted (the system's interval timer takes no more than this
+reliably; 0 turns the limit off)."""
 _EXPECTED = f"an action is an integer index in 0..{N_ACTIONS - 1} or a one-hot of {N_ACTIONS}"
 
 
@@ -71,9 +75,17 @@ def action_from_tensordict(td, agent: str = "policy") -> int:
     if isinstance(action, (int, np.integer)):
         action = torch.tensor(int(action))
     elif isinstance(action, np.ndarray):
-        action = torch.from_numpy(action)
+        if action.dtype.kind not in "biuf":  # object, str, bytes, datetime, complex, structured
+            raise MjnavError(f"agent {agent!r} wrote a numpy array of dtype {action.dtype}; {_EXPECTED}")
+        action = torch.from_numpy(np.ascontiguousarray(action))
     if not isinstance(action, torch.Tensor):
         raise MjnavError(f"agent {agent!r} wrote an action of type {type(action).__name__}; {_EXPECTED}")
+    if action.is_meta or action.layout != torch.strided or action.is_quantized:
+        kind = "meta" if action.is_meta else ("quantized" if action.is_quantized else str(action.layout))
+        raise MjnavError(f"agent {agent!r} wrote a {kind} tensor, which holds no plain values; {_EXPECTED}")
+    action = action.detach()
+    if action.device.type != "cpu":
+        action = action.cpu()
     if action.numel() == 1 and action.dim() <= 1:
         if action.dtype == torch.bool:
             raise MjnavError(f"agent {agent!r} wrote the boolean action {action.item()!r}; {_EXPECTED}")
@@ -92,6 +104,41 @@ def action_from_tensordict(td, agent: str = "policy") -> int:
         raise MjnavError(f"agent {agent!r} wrote {values.tolist()}, not a one-hot of {N_ACTIONS} "
                          f"(exactly one 1 and three 0s); {_EXPECTED}")
     raise MjnavError(f"agent {agent!r} wrote an action of shape {tuple(action.shape)}; {_EXPECTED}")
+
+
+HARD_LIMIT_GRACE_S = 5.0
+"""How long past its limit an agent call that escaped SIGALRM may run before the watchdog
+ends the command (at least; half the limit when that is longer)."""
+
+
+def _fail_now(message: str) -> None:
+    supervisor.fail_now(message)
+
+
+hard_timeout_handler: Callable[[str], None] = _fail_now
+"""Called from the watchdog thread with the one-line message when an agent call runs
+past its limit and its grace; it must end the process (bench workers report through
+their parent instead, see :mod:`mjnav.eval.bench`)."""
+
+
+class _Watchdog:
+    """A daemon thread that calls :data:`hard_timeout_handler` unless cancelled in time."""
+
+    def __init__(self, after_s: float, limit: float, describe: Callable[[], str]):
+        self._cancelled = threading.Event()
+        self._limit, self._describe = limit, describe
+        self._thread = threading.Thread(target=self._watch, args=(after_s,), name="mjnav-agent-watchdog",
+                                        daemon=True)
+        self._thread.start()
+
+    def _watch(self, after_s: float) -> None:
+        if not self._cancelled.wait(after_s):
+            hard_timeout_handler(f"{self._describe()} took longer than {self._limit:g} s on one call and did not "
+                                 "stop at the time limit's signal (it ignores or blocks SIGALRM, or hangs in native "
+                                 "code); stopped. Raise the limit with --agent-step-timeout SECONDS")
+
+    def cancel(self) -> None:
+        self._cancelled.set()
 
 
 class AgentStepTimeout(BaseException):
@@ -122,6 +169,8 @@ class AgentClock:
         self._deadline = None  # of the call in progress
         self._outer = None  # (deadline, interval) of the ITIMER_REAL that was armed before
         self._prev_alarm = self._prev_int = None
+        self.describe: Callable[[], str] = lambda: "the agent"
+        """Names the agent and where it is, for the watchdog's message (set by the caller)."""
 
     def __enter__(self) -> "AgentClock":
         if self._timer:
@@ -146,16 +195,22 @@ class AgentClock:
         return False
 
     def call(self, fn: Callable, *args):
-        """``fn(*args)``, raising AgentStepTimeout once it has run for ``limit`` seconds."""
+        """``fn(*args)``, raising AgentStepTimeout once it has run for ``limit`` seconds.
+
+        If the call is still running ``HARD_LIMIT_GRACE_S`` past its limit (an agent
+        that ignores or blocks SIGALRM, or one off the main thread), a watchdog thread
+        ends the command with :data:`hard_timeout_handler`."""
         if self.limit is None:
             return fn(*args)
         start = time.monotonic()
         if self._timer:
             self._deadline = start + self.limit
             self._arm(start)
+        watchdog = _Watchdog(self.limit + max(HARD_LIMIT_GRACE_S, 0.5 * self.limit), self.limit, self.describe)
         try:
             result = fn(*args)
         finally:
+            watchdog.cancel()
             if self._timer:
                 signal.setitimer(signal.ITIMER_REAL, 0)
                 self._deadline = None
@@ -191,21 +246,43 @@ class AgentClock:
         self._prev_int(signum, frame)
 
 
+def describe_exception(e: BaseException) -> str:
+    """``Type: message`` of an exception, even one whose ``str()`` itself raises."""
+    try:
+        text = str(e)
+    except BaseException:  # noqa: BLE001 - an agent's exception may do anything in __str__
+        text = "<its message could not be read>"
+    return f"{type(e).__name__}: {text}" if text else type(e).__name__
+
+
+def _leave_if_forked(owner: int) -> None:
+    # An agent that forked: the copy must not run the rest of the command (print tables,
+    # write results) a second time. It ends here, silently; the original carries on.
+    if os.getpid() != owner:
+        os._exit(0)
+
+
 def _agent_call(clock: AgentClock, agent: str, where: Callable[[], str], fn: Callable, *args):
     """``clock.call(fn, *args)``; anything the agent raises, exit included, becomes one MjnavError."""
+    owner = os.getpid()
+    clock.describe = lambda: f"agent {agent!r} ({where()})"
     try:
         with supervisor.agent_call():
-            return clock.call(fn, *args)
+            result = clock.call(fn, *args)
+        _leave_if_forked(owner)
+        return result
     except BaseException as e:
-        if clock.outer_fired or (isinstance(e, KeyboardInterrupt) and clock.interrupted):
-            raise  # someone else's timer handler, or a real Ctrl-C: not the agent's doing
+        _leave_if_forked(owner)
+        if (clock.outer_fired or (isinstance(e, KeyboardInterrupt) and clock.interrupted)
+                or isinstance(e, supervisor.Terminated)):
+            raise  # someone else's timer handler, a real Ctrl-C, SIGTERM: not the agent's doing
         if isinstance(e, AgentStepTimeout):
             message = (f"agent {agent!r} took longer than {clock.limit:g} s on one call ({where()}); "
                        "a hung agent? raise the limit with --agent-step-timeout SECONDS")
         elif isinstance(e, SystemExit):
             message = f"agent {agent!r} exited (sys.exit({e.code!r})) on {where()}; an agent must return an action"
         else:
-            detail = str(e) if isinstance(e, MjnavError) else f"{type(e).__name__}: {e}"
+            detail = str(e) if isinstance(e, MjnavError) else describe_exception(e)
             message = f"agent {agent!r} failed on {where()}: {detail}"
         raise MjnavError(message) from None
 
@@ -220,6 +297,8 @@ def check_step_timeout(value, what: str = "agent step timeout") -> Optional[floa
         seconds = math.nan
     if isinstance(value, bool) or not math.isfinite(seconds) or seconds < 0:
         raise MjnavError(f"{what} must be a number of seconds >= 0 (0: no limit), got {value!r}")
+    if seconds > MAX_AGENT_STEP_TIMEOUT_S:
+        raise MjnavError(f"{what} must be at most {MAX_AGENT_STEP_TIMEOUT_S:g} s (a day; 0: no limit), got {value!r}")
     return seconds or None
 
 
@@ -294,7 +373,7 @@ def load_agent_guarded(agent: str, tier: str, timeout: Optional[float] = DEFAULT
     try:
         with AgentClock(timeout) as clock, supervisor.agent_call():
             return clock.call(load_agent, agent, tier)
-    except (MjnavError, KeyboardInterrupt):
+    except (MjnavError, KeyboardInterrupt, supervisor.Terminated):
         raise
     except AgentStepTimeout:
         raise MjnavError(f"agent {agent!r} took longer than {timeout:g} s to load for tier {tier!r}; a hung "
@@ -302,6 +381,6 @@ def load_agent_guarded(agent: str, tier: str, timeout: Optional[float] = DEFAULT
     except SystemExit as e:
         raise MjnavError(f"agent {agent!r} exited (sys.exit({e.code!r})) while loading for tier {tier!r}") from None
     except BaseException as e:
-        raise MjnavError(f"agent {agent!r} failed to load for tier {tier!r}: {type(e).__name__}: {e}") from None
+        raise MjnavError(f"agent {agent!r} failed to load for tier {tier!r}: {describe_exception(e)}") from None
     finally:
         supervisor.doing(None)

@@ -56,6 +56,7 @@ _board: Optional[mmap.mmap] = None  # in the supervised child only
 _owner = 0  # the child's pid: a process it forks does not write the page
 _temps: list[str] = []
 _last_sigint = -1.0
+_command = "mjnav"  # what error lines start with
 
 
 def enabled() -> bool:
@@ -134,10 +135,30 @@ def repeated_sigint() -> bool:
     return False
 
 
+class Terminated(BaseException):
+    """Raised in the command when SIGTERM or SIGHUP arrives, so that it ends its worker
+    processes and removes its temp files on the way out; the command then exits with the
+    signal's status (128 + signal number), as if the signal had ended it."""
+
+    def __init__(self, signum: int):
+        super().__init__(signum)
+        self.signum = signum
+
+
+def _terminate(signum, frame) -> None:
+    raise Terminated(signum)
+
+
 def _interrupt_once(signum, frame) -> None:
     """SIGINT: KeyboardInterrupt, except for the terminal's copy of a Ctrl-C already taken."""
     if not repeated_sigint():
         raise KeyboardInterrupt
+
+
+def die_with_parent() -> None:
+    """Ask the kernel to SIGKILL this process when its parent ends (Linux; elsewhere a
+    no-op). For worker processes, so that none outlives the command that started it."""
+    _die_with_parent(os.getppid())
 
 
 def _die_with_parent(parent: int) -> None:
@@ -151,11 +172,13 @@ def _die_with_parent(parent: int) -> None:
 
 
 def _child(board: mmap.mmap, parent: int, main: Callable, argv, command: str) -> None:
-    global _board, _owner
-    _board, _owner = board, os.getpid()
+    global _board, _owner, _command
+    _board, _owner, _command = board, os.getpid(), command
     _die_with_parent(parent)
     for signum in FORWARDED:
-        signal.signal(signum, _interrupt_once if signum == signal.SIGINT else signal.SIG_DFL)
+        handler = {signal.SIGINT: _interrupt_once, getattr(signal, "SIGTERM", None): _terminate,
+                   getattr(signal, "SIGHUP", None): _terminate}.get(signum, signal.SIG_DFL)
+        signal.signal(signum, handler)
     try:
         rc = main(argv)
     except SystemExit as e:
@@ -167,6 +190,29 @@ def _child(board: mmap.mmap, parent: int, main: Callable, argv, command: str) ->
     _set_head(done=1, status=_exit_status(rc))
     _watch_for_stray_threads(_exit_status(rc), command)
     sys.exit(rc)
+
+
+def remove_temp_files() -> None:
+    """Remove the temporary files of unfinished atomic writes (a command ending on a signal)."""
+    for path in list(_temps):
+        with contextlib.suppress(OSError):
+            os.unlink(path)
+        temp_file(path, open_=False)
+
+
+def fail_now(message: str, status: int = 2) -> None:
+    """End the command at once from any thread: ``message`` as its one error line, the
+    temporary files of unfinished writes removed, exit ``status``. For a watchdog whose
+    main thread cannot be interrupted (an agent that blocks every signal)."""
+    print(f"{_command}: error: {' '.join(message.split())}", file=sys.stderr, flush=True)
+    for path in list(_temps):
+        with contextlib.suppress(OSError):
+            os.unlink(path)
+    if _writable():
+        _set_head(done=1, status=status)
+    with contextlib.suppress(Exception):
+        sys.stdout.flush()
+    os._exit(status)
 
 
 def _stray_threads() -> list[str]:
@@ -188,8 +234,9 @@ def _watch_for_stray_threads(status: int, command: str) -> None:
         _say(command, f"note: did not wait for {len(stray)} thread(s) still running when the command was done "
                       f"({', '.join(stray[:3])}); an agent or a library left them", error=False)
         atexit._run_exitfuncs()
-        sys.stdout.flush()
-        sys.stderr.flush()
+        for stream in (sys.stdout, sys.stderr):
+            with contextlib.suppress(Exception):
+                stream.flush()
         os._exit(status)
 
     threading.Thread(target=watch, name="mjnav-exit-watchdog", daemon=True).start()
@@ -199,6 +246,8 @@ def run(main: Callable, argv=None, command: str = "mjnav") -> int:
     """``main(argv)`` in a supervised child; its exit status, or 2 with one line on stderr
     if it ended without finishing (see the module docstring). Without :func:`enabled`,
     ``main(argv)`` here."""
+    global _command
+    _command = command
     if not enabled():
         return main(argv)
     board = mmap.mmap(-1, PAGE)
