@@ -241,9 +241,9 @@ def load_episode_set(tier: "str | TierSpec", n: int | None = None, verify: bool 
                          f"`mjnav episodes --tier {spec.name} --split {split}`")
     try:
         doc = json.loads(path.read_text())
-        seeds = tuple(int(e["world_seed"]) for e in doc["episodes"])
-        if any(seed < 0 for seed in seeds):
-            raise ValueError("a world seed is negative")
+        seeds = tuple(e["world_seed"] for e in doc["episodes"])
+        if not all(isinstance(seed, int) and not isinstance(seed, bool) and 0 <= seed < 2**63 for seed in seeds):
+            raise ValueError("a world seed is not an integer in [0, 2**63)")
         fingerprints = tuple(str(e["fingerprint"]) for e in doc["episodes"])
         signatures = tuple(_signature_or_none(e) for e in doc["episodes"])
         written_by = doc.get("written_by")

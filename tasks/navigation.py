@@ -25,10 +25,9 @@ import math
 
 import mujoco
 import numpy as np
-from dm_control import composer
-from dm_control.composer.observation import observable
 from dm_env import specs
 
+from mjnav.sim.dm_control_quiet import composer, observable
 from mjnav.sim.arena import NavArena
 from mjnav.sim.lidar import ScanProcessor, ray_cull_candidates
 from mjnav.tasks.episode_stats import EpisodeStats

@@ -19,6 +19,7 @@ import dataclasses
 import math
 import sys
 import typing
+from pathlib import Path
 
 from mjnav.envs.dm import check_seed
 from mjnav.errors import MjnavError
@@ -26,6 +27,7 @@ from mjnav.io import check_output_dir
 from mjnav.sim.tiers import TIERS
 from mjnav.training import qlearning
 from mjnav.training.dqn import DQNConfig, config_field_docs, load_checkpoint
+from mjnav.training.dqn.checkpoint import check_counters
 from mjnav.training.dqn.config import PRESETS, TRAIN_TIERS, preset_config
 from mjnav.training.dqn import train as train_dqn
 from mjnav.training.dqn.publish import publish_weights
@@ -126,7 +128,7 @@ def run(args: argparse.Namespace) -> int:
     if args.episodes is not None and args.episodes <= 0:
         raise MjnavError(f"--episodes must be > 0, got {args.episodes}")
     if args.out is not None:
-        check_output_dir(args.out, "--out")
+        args.out = str(check_output_dir(args.out, "--out"))
     progress = not args.no_progress
     if args.agent == "qlearning":
         if args.resume or _overrides(args) or args.time_limit is not None or args.publish or args.preset:
@@ -155,7 +157,11 @@ def _check_resume_flags(args) -> None:
     """A resumed run keeps its own agent, tier and seed: refuse flags that contradict them."""
     if args.agent != "dqn":
         raise MjnavError("--resume continues a DQN run; drop --agent or pass --agent dqn")
-    ckpt = load_checkpoint(f"{args.resume}/checkpoint/last.pt")
+    last = Path(args.resume) / "checkpoint" / "last.pt"
+    if not last.exists() and (Path(args.resume) / "config.json").is_file():
+        return  # a run that never checkpointed starts again from its config.json (open_run)
+    ckpt = load_checkpoint(last)
+    check_counters(last, ckpt)
     stored, done = ckpt["config"], int(ckpt["counters"]["episodes"])
     if args.episodes is not None and args.episodes < done:
         raise MjnavError(f"--resume {args.resume}: the run already has {done} episodes, more than --episodes "

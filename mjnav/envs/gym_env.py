@@ -31,6 +31,7 @@ import numpy as np
 from gymnasium import spaces
 
 from mjnav.envs.dm import check_seed, make_env
+from mjnav.errors import MjnavError
 from mjnav.sim.tiers import TIER_VERSIONS, TIERS
 from mjnav.tasks.perception import Perception, check_perception
 from mjnav.tasks.spaces import N_ACTIONS, STATE_SIZE
@@ -88,14 +89,20 @@ class NavigateEnv(gym.Env):
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         """Start an episode on a new world; ``seed`` reseeds the world draws."""
         super().reset(seed=seed)
+        env = self._live_env()
         if seed is not None:
-            self._env.random_state.seed(check_seed(seed))
-        timestep = self._env.reset()
+            env.random_state.seed(check_seed(seed))
+        timestep = env.reset()
         return self._observation(timestep), self._info(timestep)
+
+    def _live_env(self):
+        if self._env is None:
+            raise MjnavError("this environment is closed; make a new one with gymnasium.make")
+        return self._env
 
     def step(self, action):
         """Apply one of the four discrete actions for one 0.1 s control step."""
-        timestep = self._env.step(action)  # the task rejects anything but an integer 0..3
+        timestep = self._live_env().step(action)  # the task rejects anything but an integer 0..3
         last = timestep.last()
         terminated = bool(last and timestep.discount == 0.0)
         truncated = bool(last and not terminated)

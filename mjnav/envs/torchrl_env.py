@@ -71,6 +71,7 @@ class NavigationEnv(EnvBase):
             raise MjnavError(f"got {len(tiers)} tiers for {num_envs} worlds; pass one tier or one per world")
         seed = check_seed(seed)
         perception = check_perception(perception)
+        check_world_memory(num_envs)
         batch_size = torch.Size([]) if num_envs == 1 else torch.Size([num_envs])
         super().__init__(batch_size=batch_size, device="cpu")
         self.num_envs = num_envs
@@ -118,6 +119,7 @@ class NavigationEnv(EnvBase):
         self._lengths = np.zeros((n, 2), np.float32)
         self._reward = np.zeros((n, 1), np.float32)
         self._done = np.zeros((n, 3), bool)  # done, terminated, truncated
+        self._was_reset = np.zeros(n, bool)  # a world stepped before its first reset has no episode
         self._episode_start_states = [env.random_state.get_state() for env in self._envs]
         self.sim_seconds = 0.0
         """Wall time spent inside the composer environments (physics, LiDAR, world
@@ -189,6 +191,7 @@ class NavigationEnv(EnvBase):
         start = time.perf_counter()
         for i, env in enumerate(self._envs):
             if mask is None or mask[i]:
+                self._was_reset[i] = True
                 self._episode_start_states[i] = env.random_state.get_state()
                 self._record(i, env.reset(), stepped=False)
             else:
@@ -199,6 +202,8 @@ class NavigationEnv(EnvBase):
         return self._as_td(with_reward=False)
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
+        if not self._was_reset.all():
+            raise MjnavError("step() before reset(): call reset() first (the worlds have no episode yet)")
         action = tensordict.get("action")
         if tuple(action.shape) not in (tuple(self.batch_size), (*self.batch_size, 1)):
             # One index per world (a one-hot or any other shape is not this env's action).
@@ -212,8 +217,14 @@ class NavigationEnv(EnvBase):
         self.sim_seconds += time.perf_counter() - start
         return self._as_td(with_reward=True)
 
+    def set_seed(self, seed: int | None = None, *args, **kwargs):
+        """Seed the worlds' draws (a non-negative integer; MjnavError otherwise)."""
+        if seed is not None:
+            check_seed(seed)
+        return super().set_seed(seed, *args, **kwargs)
+
     def _set_seed(self, seed: int | None) -> None:
-        seed = 0 if seed is None else check_seed(int(seed))
+        seed = 0 if seed is None else check_seed(seed)
         for i, env in enumerate(self._envs):
             env.random_state.seed(_world_seed(seed, i))
 
@@ -222,6 +233,25 @@ class NavigationEnv(EnvBase):
             env.close()
         self._envs = []
         super().close(raise_if_closed=raise_if_closed)
+
+
+WORLD_MEMORY_BYTES = 12 * 2**20
+"""Memory one world takes (its compiled model, data, renderer-free scene and buffers):
+9.6 MB measured on high-v2, rounded up; building one takes about 0.3 s."""
+
+
+def check_world_memory(num_envs: int) -> None:
+    """MjnavError when ``num_envs`` worlds cannot fit in this machine's available memory."""
+    try:
+        with open("/proc/meminfo") as f:
+            available = next(int(line.split()[1]) * 1024 for line in f if line.startswith("MemAvailable:"))
+    except (OSError, StopIteration, ValueError, IndexError):
+        return
+    need = num_envs * WORLD_MEMORY_BYTES
+    if need > 0.8 * available:
+        raise MjnavError(f"{num_envs} worlds need about {need / 2**30:.1f} GiB (about "
+                         f"{WORLD_MEMORY_BYTES / 2**20:.0f} MiB each) and this machine has "
+                         f"{available / 2**30:.1f} GiB available; use fewer worlds per env, or several processes")
 
 
 def make_torchrl_env(tier: "str | Sequence[str]" = "medium", seed: int = 0, num_envs: int = 1,

@@ -12,9 +12,9 @@ import math
 
 import numpy as np
 import trimesh
-from dm_control import composer, mjcf
 
 from mjnav.resources import mjcf_path
+from mjnav.sim.dm_control_quiet import composer, mjcf
 from mjnav.sim.tiers import TierSpec
 from mjnav.sim.world import OBSTACLE_HALF_HEIGHT, ROCK_LIBRARY_SIZE, WALL_THICKNESS, World
 

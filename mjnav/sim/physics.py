@@ -9,10 +9,13 @@ raising the same ``PhysicsError`` inside composer's error handling.
 
 from __future__ import annotations
 
+import threading
+
 import mujoco
 import numpy as np
-from dm_control import composer, mjcf
-from dm_control.rl import control
+
+from mjnav.errors import MjnavError
+from mjnav.sim.dm_control_quiet import composer, control, mjcf
 
 
 class NavPhysics(mjcf.Physics):
@@ -42,7 +45,43 @@ class NavPhysics(mjcf.Physics):
 
 
 class NavEnvironment(composer.Environment):
-    """composer.Environment that builds :class:`NavPhysics` for its task."""
+    """composer.Environment that builds :class:`NavPhysics` for its task, refuses to be
+    stepped after ``close()``, and refuses two threads stepping it at once (MuJoCo's
+    data is not thread-safe: concurrent ``mj_step`` calls corrupt it or crash the
+    interpreter)."""
+
+    _closed = False
+
+    def _guarded(self, what: str, call, *args):
+        if self._closed:
+            raise MjnavError(f"cannot {what} a closed environment; make a new one")
+        lock = self.__dict__.setdefault("_in_use", threading.RLock())  # the same thread may nest (step resets)
+        if not lock.acquire(blocking=False):
+            raise MjnavError(f"cannot {what} the environment: another thread is stepping or resetting it right now; "
+                             "MuJoCo's data is not thread-safe, so give each thread its own environment")
+        try:
+            return call(*args)
+        finally:
+            lock.release()
+
+    def reset(self):  # noqa: D102
+        timestep = self._guarded("reset", super().reset)
+        warnings = self.physics.data.warning
+        full = [name for name in ("mjWARN_CONTACTFULL", "mjWARN_CNSTRFULL")
+                if warnings[int(getattr(mujoco.mjtWarning, name))].number > 0]
+        if full:  # the physics state is invalid from the first step: refuse the world
+            raise MjnavError(f"this world does not fit MuJoCo's memory ({', '.join(full)}: "
+                             f"{self.physics.data.ncon} contacts at the start); use fewer obstacles or a smaller arena")
+        return timestep
+
+    def step(self, action):  # noqa: D102
+        return self._guarded("step", super().step, action)
+
+    def close(self):
+        """Release the simulator; closing twice is harmless, stepping afterwards an MjnavError."""
+        if not self._closed:
+            self._guarded("close", super().close)
+            self._closed = True
 
     def _recompile_physics(self):
         physics = getattr(self, "_physics", None)

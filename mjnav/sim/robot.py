@@ -5,9 +5,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from dm_control import composer, mjcf
 
 from mjnav.resources import mjcf_path
+from mjnav.sim.dm_control_quiet import composer, mjcf
 from mjnav.sim.geometry import beam_angles
 from mjnav.sim.tiers import LidarSpec, RobotSpec
 

@@ -11,8 +11,12 @@ format of :mod:`mjnav.agents.dqn`.
 from __future__ import annotations
 
 import dataclasses
+import fcntl
 import io
+import json
 import math
+import os
+import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -75,6 +79,29 @@ def load_checkpoint(path: "str | Path", expected_format: str = CHECKPOINT_FORMAT
         found = data.get("format") if isinstance(data, dict) else type(data).__name__
         raise MjnavError(f"{path} is not a {expected_format} file (found {found!r})")
     return data
+
+
+_COUNTERS = {"episodes": int, "frames": int, "updates": int, "update_credit": float, "best_spl": float}
+
+
+def check_counters(path: Path, data: dict) -> None:
+    """MjnavError unless a run checkpoint holds a config and well-formed counters."""
+    # A tampered or foreign checkpoint: one line naming what is wrong, before any use.
+    counters = data.get("counters")
+    if not isinstance(data.get("config"), dict):
+        raise MjnavError(f"checkpoint {path} holds no run config; it is damaged or not mjnav's")
+    if not isinstance(counters, dict):
+        raise MjnavError(f"checkpoint {path} holds no counters; it is damaged or not mjnav's")
+    for name, kind in _COUNTERS.items():
+        value = counters.get(name)
+        ok = isinstance(value, (int, float)) and not isinstance(value, bool)
+        if ok and kind is int:
+            ok = float(value).is_integer() and 0 <= value < 2 ** 62
+        elif ok:
+            ok = not math.isnan(value)
+        if not ok:
+            raise MjnavError(f"checkpoint {path}: counter {name!r} is {value!r}, not a "
+                             f"{'non-negative integer' if kind is int else 'number'}; it is damaged")
 
 
 # numpy's legacy RandomState state is a tuple holding a uint32 array; a checkpoint
@@ -155,15 +182,28 @@ def open_run(cfg: "DQNConfig | None", out_dir, resume, episodes: "int | None") -
     """
     if resume is not None:
         run_dir = Path(resume)
-        ckpt = load_checkpoint(run_dir / "checkpoint" / "last.pt")
+        lock_run(run_dir)
         for folder in (run_dir, run_dir / "checkpoint"):  # left by a kill -9 during a write
-            remove_stale_temp_files(folder)
+            if folder.is_dir():
+                remove_stale_temp_files(folder)
+        if not (run_dir / "checkpoint" / "last.pt").exists() and (run_dir / "config.json").is_file():
+            # A run that stopped before its first checkpoint: start it again from its config.
+            cfg = _saved_config(run_dir)
+            for name in ("log", "summary.json"):
+                _remove(run_dir / name)
+            if episodes is not None:
+                cfg = dataclasses.replace(cfg, episodes=int(episodes))
+            return run_dir, cfg.validate(), None
+        ckpt = load_checkpoint(run_dir / "checkpoint" / "last.pt")
+        check_counters(run_dir / "checkpoint" / "last.pt", ckpt)
         cfg = DQNConfig.from_dict(ckpt["config"])
         if episodes is not None:
             cfg = dataclasses.replace(cfg, episodes=int(episodes))
         return run_dir, cfg.validate(), ckpt
     cfg = (cfg or DQNConfig()).validate()
     run_dir = Path(out_dir) if out_dir is not None else Path("runs") / f"dqn-{cfg.tier}-seed{cfg.seed}"
+    if run_dir.is_dir():
+        lock_run(run_dir)
     if (run_dir / "checkpoint" / "last.pt").exists():
         raise MjnavError(f"{run_dir} already holds a run; pass --resume {run_dir} to continue it "
                          "or choose another --out")
@@ -171,7 +211,49 @@ def open_run(cfg: "DQNConfig | None", out_dir, resume, episodes: "int | None") -
     if leftovers:
         # A run that stopped before its first checkpoint: appending to its logs would mix two runs.
         raise MjnavError(f"{run_dir} holds files of a run that has no checkpoint ({', '.join(leftovers)}); "
-                         "remove them or choose another --out")
+                         f"start it again with --resume {run_dir}, or remove them, or choose another --out")
     if run_dir.is_dir() and any(run_dir.iterdir()):  # someone's folder: a run would mix its files in
         raise MjnavError(f"{run_dir} is not empty and holds no run; choose a new or empty --out")
+    lock_run(run_dir)
     return run_dir, cfg, None
+
+
+_LOCKS: dict = {}
+"""Run directory -> the descriptor of it whose lock this process holds until it exits."""
+
+
+def lock_run(run_dir: Path) -> None:
+    """Lock the run directory (``flock`` on the directory itself, so no file is added)
+    for the rest of this process, so that two trainings never write one run;
+    MjnavError if another process holds it."""
+    run_dir = Path(run_dir)
+    key = str(run_dir.resolve())
+    if key in _LOCKS:
+        return
+    try:
+        run_dir.mkdir(parents=True, exist_ok=True)
+        fd = os.open(run_dir, os.O_RDONLY)
+    except OSError as e:
+        raise MjnavError(f"cannot lock run {run_dir}: {e.strerror or e}") from None
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        os.close(fd)
+        raise MjnavError(f"run {run_dir} is being trained by another mjnav train right now; wait for it to "
+                         f"finish or stop it, then --resume {run_dir}") from None
+    _LOCKS[key] = fd
+
+
+def _saved_config(run_dir: Path) -> DQNConfig:
+    try:
+        return DQNConfig.from_dict(json.loads((run_dir / "config.json").read_text()))
+    except (OSError, ValueError, TypeError, KeyError, AttributeError, RecursionError) as e:
+        raise MjnavError(f"{run_dir}/config.json is not a readable run config ({type(e).__name__}); "
+                         f"remove the run folder and start again") from None
+
+
+def _remove(path: Path) -> None:
+    if path.is_dir():
+        shutil.rmtree(path, ignore_errors=True)
+    elif path.exists():
+        path.unlink()

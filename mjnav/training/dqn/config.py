@@ -7,10 +7,12 @@ import ast
 import dataclasses
 import inspect
 import math
+import os
 from dataclasses import dataclass
 
 from mjnav.errors import MjnavError
 from mjnav.sim.tiers import LATEST_VERSION, TIER_IDS, TIERS, expand_tiers, resolve_tier, tier_names
+from mjnav.tasks.spaces import N_ACTIONS, STATE_SIZE
 
 
 MAX_UTD_RATIO = 64
@@ -176,7 +178,31 @@ class DQNConfig:
             raise MjnavError(f"compile must be true or false, got {self.compile!r}")
         if self.logger not in ("csv", "tensorboard"):
             raise MjnavError(f"logger must be csv or tensorboard, got {self.logger!r}")
+        self._check_memory()
         return self
+
+    def memory_estimate(self) -> tuple[int, int]:
+        """(replay buffer bytes, network bytes) this run will allocate, roughly: each
+        transition stores the stacked observation twice (float32) plus a few scalars; the
+        network, its target copy and Adam's two moments hold four copies of the weights."""
+        obs = STATE_SIZE * self.frame_stack
+        buffer = self.buffer_size * (2 * obs + 8) * 4
+        sizes = [obs, *self.hidden, N_ACTIONS]
+        weights = sum(a * b + b for a, b in zip(sizes[:-1], sizes[1:]))
+        return buffer, 4 * weights * 4
+
+    def _check_memory(self) -> None:
+        # A size that cannot be allocated fails here, in one line, not in the allocator later.
+        try:
+            total = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+        except (ValueError, OSError, AttributeError):
+            return
+        buffer, network = self.memory_estimate()
+        if buffer + network > 0.8 * total:
+            raise MjnavError(f"buffer_size {self.buffer_size} and hidden {list(self.hidden)} need about "
+                             f"{(buffer + network) / 2**30:.1f} GiB (replay {buffer / 2**30:.1f}, network "
+                             f"{network / 2**30:.1f}), more than this machine's {total / 2**30:.0f} GiB allows; "
+                             f"choose smaller ones")
 
     def to_dict(self) -> dict:
         """Plain-JSON form (tuples as lists)."""

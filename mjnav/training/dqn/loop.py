@@ -23,6 +23,7 @@ from tqdm import tqdm
 
 from mjnav import provenance
 from mjnav.agents.dqn import with_frame_stack
+from mjnav.errors import MjnavError
 from mjnav.io import write_bytes_atomic
 from mjnav.sim.tiers import get_tier
 from mjnav.training.dqn.bookkeeping import EpisodeCounter
@@ -131,6 +132,7 @@ def train(cfg: DQNConfig | None = None, out_dir: "str | Path | None" = None, res
                 if ckpt_due or done_training or stop:
                     t0 = time.perf_counter()
                     state.wall_s = wall_base + (t0 - wall_start)
+                    _check_finite(parts, state, run_dir)  # a diverged network is never checkpointed
                     save_atomic(trainer_state(cfg, parts, state), run_dir / "checkpoint" / "last.pt")
                     plot_curve(state.history, run_dir / "curve.png", title=f"DQN on {cfg.tier} (seed {cfg.seed})")
                     timing["other"] += time.perf_counter() - t0
@@ -171,12 +173,27 @@ def _write_json(path: Path, obj: dict) -> None:
 
 
 def _learn(parts: DQNParts, state: Progress, n_updates: int) -> float:
-    """``n_updates`` gradient steps on replay mini-batches; returns the last loss."""
+    """``n_updates`` gradient steps on replay mini-batches; returns the last loss.
+    A loss that is not finite stops the run (MjnavError): the training diverged."""
     last = None
-    for _ in range(n_updates):
-        last = parts.learner.update()
+    for k in range(n_updates):
+        last = float(parts.learner.update())
+        if not math.isfinite(last):
+            raise diverged(f"the loss is {last} at update {state.updates + k + 1} (episode {state.episodes})")
     state.updates += n_updates
-    return float(last) if last is not None else math.nan
+    return last if last is not None else math.nan
+
+
+def diverged(what: str) -> MjnavError:
+    """The one-line error of a run whose network is no longer finite."""
+    return MjnavError(f"training diverged: {what}; the last checkpoint (which is finite) is kept and nothing "
+                      f"after it is saved: lower --lr, or set --grad-clip")
+
+
+def _check_finite(parts: DQNParts, state: Progress, run_dir: Path) -> None:
+    for name, tensor in parts.loss.named_parameters():
+        if not bool(torch.isfinite(tensor).all()):
+            raise diverged(f"parameter {name} holds non-finite values at episode {state.episodes}")
 
 
 def _validate(validator, cfg, parts, state, logger, run_dir: Path, postfix: dict) -> None:
