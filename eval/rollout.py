@@ -122,23 +122,48 @@ their parent instead, see :mod:`mjnav.eval.bench`)."""
 
 
 class _Watchdog:
-    """A daemon thread that calls :data:`hard_timeout_handler` unless cancelled in time."""
+    """One daemon thread per :class:`AgentClock` that calls :data:`hard_timeout_handler`
+    when an armed call passes its hard deadline (armed and disarmed around each call,
+    a few microseconds each; the thread starts once per clock, not per call)."""
 
-    def __init__(self, after_s: float, limit: float, describe: Callable[[], str]):
-        self._cancelled = threading.Event()
-        self._limit, self._describe = limit, describe
-        self._thread = threading.Thread(target=self._watch, args=(after_s,), name="mjnav-agent-watchdog",
-                                        daemon=True)
-        self._thread.start()
+    def __init__(self, describe: Callable[[], str]):
+        self._describe = describe
+        self._cond = threading.Condition()
+        self._deadline = self._limit = None
+        self._closed = False
+        threading.Thread(target=self._watch, name="mjnav-agent-watchdog", daemon=True).start()
 
-    def _watch(self, after_s: float) -> None:
-        if not self._cancelled.wait(after_s):
-            hard_timeout_handler(f"{self._describe()} took longer than {self._limit:g} s on one call and did not "
-                                 "stop at the time limit's signal (it ignores or blocks SIGALRM, or hangs in native "
-                                 "code); stopped. Raise the limit with --agent-step-timeout SECONDS")
+    def arm(self, deadline: float, limit: float) -> None:
+        with self._cond:
+            self._deadline, self._limit = deadline, limit
+            self._cond.notify()
 
-    def cancel(self) -> None:
-        self._cancelled.set()
+    def disarm(self) -> None:
+        with self._cond:
+            self._deadline = None
+
+    def close(self) -> None:
+        with self._cond:
+            self._closed = True
+            self._cond.notify()
+
+    def _watch(self) -> None:
+        with self._cond:
+            while not self._closed:
+                if self._deadline is None:
+                    self._cond.wait()
+                    continue
+                remaining = self._deadline - time.monotonic()
+                if remaining > 0:
+                    self._cond.wait(remaining)
+                    continue
+                limit = self._limit
+                break
+            else:
+                return
+        hard_timeout_handler(f"{self._describe()} took longer than {limit:g} s on one call and did not stop at "
+                             "the time limit's signal (it ignores or blocks SIGALRM, or hangs in native code); "
+                             "stopped. Raise the limit with --agent-step-timeout SECONDS")
 
 
 class AgentStepTimeout(BaseException):
@@ -169,6 +194,7 @@ class AgentClock:
         self._deadline = None  # of the call in progress
         self._outer = None  # (deadline, interval) of the ITIMER_REAL that was armed before
         self._prev_alarm = self._prev_int = None
+        self._watchdog: Optional[_Watchdog] = None  # started by the first call with a limit
         self.describe: Callable[[], str] = lambda: "the agent"
         """Names the agent and where it is, for the watchdog's message (set by the caller)."""
 
@@ -183,6 +209,9 @@ class AgentClock:
         return self
 
     def __exit__(self, *exc) -> bool:
+        if self._watchdog is not None:
+            self._watchdog.close()
+            self._watchdog = None
         if self._timer:
             signal.setitimer(signal.ITIMER_REAL, 0)
             # None: a handler installed outside Python, which cannot be put back; SIG_DFL is closest.
@@ -206,11 +235,13 @@ class AgentClock:
         if self._timer:
             self._deadline = start + self.limit
             self._arm(start)
-        watchdog = _Watchdog(self.limit + max(HARD_LIMIT_GRACE_S, 0.5 * self.limit), self.limit, self.describe)
+        if self._watchdog is None:
+            self._watchdog = _Watchdog(lambda: self.describe())
+        self._watchdog.arm(start + self.limit + max(HARD_LIMIT_GRACE_S, 0.5 * self.limit), self.limit)
         try:
             result = fn(*args)
         finally:
-            watchdog.cancel()
+            self._watchdog.disarm()
             if self._timer:
                 signal.setitimer(signal.ITIMER_REAL, 0)
                 self._deadline = None
