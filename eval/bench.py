@@ -18,11 +18,10 @@ import pathlib
 import shutil
 import sys
 import time
-from typing import Callable, Optional, Sequence
+from typing import Optional, Sequence
 
 import matplotlib
 import numpy as np
-import torch
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
@@ -36,9 +35,8 @@ from mjnav.eval.bench_pool import run_chunk, run_pool
 from mjnav.eval.episodes import load_episode_set
 from mjnav.eval.metrics import aggregate
 from mjnav.eval.records import EpisodeRecord
-from mjnav.eval.rollout import DEFAULT_AGENT_STEP_TIMEOUT_S, check_step_timeout, load_agent_guarded
+from mjnav.eval.rollout import DEFAULT_AGENT_STEP_TIMEOUT_S, check_step_timeout, load_agent_guarded  # noqa: F401
 from mjnav.io import check_output_path, write_bytes_atomic
-from mjnav.sim.tiers import get_tier
 
 PLOT_FORMATS = tuple(sorted(FigureCanvasAgg.get_supported_filetypes()))
 """File extensions ``--plot`` accepts: the formats matplotlib can save (png, pdf, svg, ...)."""
@@ -79,9 +77,10 @@ def run_bench(tiers: Sequence[str], agents: Sequence[str], episodes: int | None 
     ``progress``, an agent call failing past ``agent_step_timeout`` s (None: no limit).
 
     ``backend``: ``process``, a pool of ``workers`` local processes (at most one per core
-    and per episode of the largest set; one chunk per tier runs in this process), or ``ray``, Ray tasks (:mod:`mjnav.eval.ray_backend`) on a
-    local runtime of ``workers`` CPUs or on the cluster at ``address``. ``workers``
-    None: one per core (:func:`default_workers`), or per CPU of the cluster.
+    and per episode of the largest set; one chunk per tier runs in this process), or
+    ``ray``, Ray tasks (:mod:`mjnav.eval.ray_backend`) on a local runtime of ``workers``
+    CPUs or on the cluster at ``address``. ``workers`` None: one per core
+    (:func:`default_workers`), or per CPU of the cluster.
 
     Returns :func:`results_document`'s, the same for any backend and worker count but its
     ``workers`` and ``wall_time_s``. A failing, exiting or hanging agent: one MjnavError."""

@@ -23,7 +23,7 @@ import torch
 import mjnav.supervisor as supervisor
 from mjnav.envs.dm import make_env
 from mjnav.errors import MjnavError
-from mjnav.eval import rollout
+from mjnav.eval import agent_clock
 from mjnav.eval.episodes import EpisodeSet, check_world
 from mjnav.eval.rollout import DEFAULT_AGENT_STEP_TIMEOUT_S, load_agent_guarded, run_episode
 from mjnav.sim.tiers import get_tier
@@ -69,7 +69,7 @@ def _init_worker(progress_queue) -> None:
     # died (SIGTERM, SIGHUP, SIGKILL) ends with it instead of running on.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     supervisor.die_with_parent()
-    rollout.hard_timeout_handler = _report_and_end
+    agent_clock.hard_timeout_handler = _report_and_end
 
 
 def _report_and_end(message: str) -> None:

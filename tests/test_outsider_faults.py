@@ -9,7 +9,6 @@ console script; the rest call ``mjnav.cli.main`` in this process.
 from __future__ import annotations
 
 import json
-import math
 import os
 import pathlib
 import shutil
