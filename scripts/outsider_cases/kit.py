@@ -125,13 +125,16 @@ def truncated_weights(name: str) -> Callable[[Path], None]:
 
 
 def episode_set_copy(dirname: str, tier_file: str = "low-v1.json", how: str = "copy") -> Callable[[Path], None]:
-    """A copy of a published episode set in ``dirname``: as it is, with one fingerprint changed, or cut short."""
+    """A copy of a published episode set in ``dirname``: as it is, with one world's
+    obstacle moved by 1 mm in its signature (``tamper``; a bit-level fingerprint changed
+    alone is not a changed world since issue 20), or cut short."""
     def run(tmp: Path) -> None:
         (tmp / dirname).mkdir(exist_ok=True)
         text = (REPO / "eval" / "episode_sets" / tier_file).read_text()
         if how == "tamper":
             document = json.loads(text)
             document["episodes"][0]["fingerprint"] = "0" * 64
+            document["episodes"][0]["signature"]["obstacles"][0] += 1e-3
             text = json.dumps(document, indent=1)
         elif how == "corrupt":
             text = text[: len(text) // 2]

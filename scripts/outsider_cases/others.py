@@ -150,7 +150,7 @@ def episodes_cases() -> list[Case]:
         cli("episodes-check-corrupt-json", "episodes", "--check", "--tier", "low-v1", "--dir", "sets",
             setup=episode_set_copy("sets", how="corrupt"), fragment="low-v1"),
         cli("episodes-check-tampered-fingerprint", "episodes", "--check", "--tier", "low-v1", "--dir", "sets",
-            setup=episode_set_copy("sets", how="tamper"), fragment="fingerprint"),
+            setup=episode_set_copy("sets", how="tamper"), fragment="obstacles"),
         cli("episodes-check-split-unknown", "episodes", "--check", "--tier", "low-v1", "--split", "train",
             fragment="train"),
         cli("episodes-gl-bogus", *EPISODES, env={"MUJOCO_GL": "bogus"}, fragment="MUJOCO_GL"),
