@@ -231,8 +231,11 @@ def test_a_diverging_training_stops_in_one_line_and_keeps_no_nan_checkpoint(tmp_
         assert all(bool(torch.isfinite(v).all()) for v in params.values() if v.is_floating_point())
 
 
-def test_a_run_in_use_is_refused(tmp_path):
+def test_a_run_in_use_is_refused(tmp_path, monkeypatch):
+    from mjnav.training.dqn import checkpoint
     from mjnav.training.dqn.checkpoint import lock_run
+
+    monkeypatch.setattr(checkpoint, "LOCK_WAIT_S", 0.5)
 
     run = tmp_path / "run"
     holder = subprocess.Popen([sys.executable, "-c", "import sys, time; from mjnav.training.dqn.checkpoint import "

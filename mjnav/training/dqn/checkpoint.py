@@ -17,6 +17,7 @@ import json
 import math
 import os
 import shutil
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -218,6 +219,8 @@ def open_run(cfg: "DQNConfig | None", out_dir, resume, episodes: "int | None") -
     return run_dir, cfg, None
 
 
+LOCK_WAIT_S = 10.0
+"""How long a training waits for a run folder's lock before calling the run busy."""
 _LOCKS: dict = {}
 """Run directory -> the descriptor of it whose lock this process holds until it exits."""
 
@@ -235,9 +238,17 @@ def lock_run(run_dir: Path) -> None:
         fd = os.open(run_dir, os.O_RDONLY)
     except OSError as e:
         raise MjnavError(f"cannot lock run {run_dir}: {e.strerror or e}") from None
-    try:
-        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except OSError:
+    # A run killed a moment ago may still be dying (its child gets SIGKILL from the
+    # kernel as its parent ends): wait a little before calling the run busy.
+    deadline = time.monotonic() + LOCK_WAIT_S
+    while True:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            break
+        except OSError:
+            if time.monotonic() < deadline:
+                time.sleep(0.1)
+                continue
         os.close(fd)
         raise MjnavError(f"run {run_dir} is being trained by another mjnav train right now; wait for it to "
                          f"finish or stop it, then --resume {run_dir}") from None
