@@ -7,8 +7,11 @@ checkpoints, validation, logs) is :mod:`mjnav.training.dqn`
 
 A weights file (``WEIGHTS_FORMAT``) is a ``torch.save`` dict with ``format``,
 ``hidden`` (the hidden layer sizes), ``q_network`` (the MLP's state dict) and
-optionally ``frame_stack`` (k > 1: the network reads the last k states
-concatenated, oldest first, as TorchRL's ``CatFrames`` builds them in training);
+optionally ``frame_stack`` (k > 1: the network reads the last k inputs
+concatenated, oldest first, as TorchRL's ``CatFrames`` builds them in training),
+``observations`` (the optional blocks the network reads after the 12-value state,
+concatenated in that order by TorchRL's ``CatTensors`` into ``dqn_input``; none in
+the paper's agent) and ``dueling`` (a dueling head, Wang et al. 2016);
 ``agents/weights/dqn.json`` records which file serves which tier, and the
 command, seed and machine that trained it.
 """
@@ -22,11 +25,16 @@ import torch
 from tensordict.nn import TensorDictModuleBase
 from torch import nn
 from torchrl.data import Categorical
+from torchrl.envs import CatTensors
 from torchrl.modules import MLP, QValueActor
 
 from mjnav.errors import MjnavError
-from mjnav.sim.tiers import resolve_tier
+from mjnav.sim.tiers import get_tier, resolve_tier
+from mjnav.tasks.perception import Perception, check_perception
 from mjnav.tasks.spaces import N_ACTIONS, STATE_SIZE
+
+DQN_INPUT_KEY = "dqn_input"
+"""The key the network reads when it observes more than the 12-value state."""
 
 WEIGHTS_FORMAT = "mjnav-dqn-weights-v1"
 """``format`` of a policy-weights file (shipped weights and a run's ``best.pt``)."""
@@ -43,15 +51,57 @@ def weights_manifest(version: str) -> Path:
 """Which weights file serves which tier, and how it was trained."""
 
 
-def make_q_network(hidden=(128, 64, 32), frame_stack: int = 1) -> nn.Module:
-    """The Q-network: TorchRL ``MLP`` 12k -> hidden -> 4 with ReLU (paper Table 1: k = 1, 128-64-32)."""
-    return MLP(in_features=STATE_SIZE * frame_stack, out_features=N_ACTIONS, num_cells=list(hidden),
-               activation_class=nn.ReLU)
+def input_size(observations=()) -> int:
+    """Entries of one network input: the 12-value state plus the declared blocks."""
+    shapes = Perception(get_tier("medium"), check_perception(observations)).shapes
+    return STATE_SIZE + sum(int(shape[0]) for shape in shapes.values())
 
 
-def make_actor(q_network: nn.Module) -> QValueActor:
-    """Greedy ``QValueActor`` reading ``observation`` and writing an integer ``action``."""
-    return QValueActor(q_network, in_keys=["observation"], spec=Categorical(N_ACTIONS, dtype=torch.int64))
+def input_key(observations=()) -> str:
+    """``observation`` for the paper's state alone, else :data:`DQN_INPUT_KEY`."""
+    return DQN_INPUT_KEY if check_perception(observations) else "observation"
+
+
+def make_input_transform(observations=()) -> "CatTensors | None":
+    """TorchRL ``CatTensors`` that writes ``dqn_input``: the state, then each declared
+    block in canonical order (None when the network reads the state alone)."""
+    blocks = check_perception(observations)
+    if not blocks:
+        return None
+    return CatTensors(in_keys=["observation", *blocks], out_key=DQN_INPUT_KEY, del_keys=False, sort=False)
+
+
+class DuelingQNetwork(nn.Module):
+    """Dueling head (Wang et al. 2016) on a TorchRL ``MLP`` trunk: Q = V + A - mean(A)."""
+
+    def __init__(self, in_features: int, hidden=(128, 64, 32)):
+        super().__init__()
+        *trunk, last = hidden
+        self.trunk = MLP(in_features=in_features, out_features=last, num_cells=list(trunk),
+                         activation_class=nn.ReLU, activate_last_layer=True)
+        self.value = MLP(in_features=last, out_features=1, num_cells=[])
+        self.advantage = MLP(in_features=last, out_features=N_ACTIONS, num_cells=[])
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """Q-values (..., 4)."""
+        h = self.trunk(x)
+        advantage = self.advantage(h)
+        return self.value(h) + advantage - advantage.mean(dim=-1, keepdim=True)
+
+
+def make_q_network(hidden=(128, 64, 32), frame_stack: int = 1, observations=(), dueling: bool = False) -> nn.Module:
+    """The Q-network: TorchRL ``MLP`` (12 + blocks) k -> hidden -> 4 with ReLU (paper
+    Table 1: the state alone, k = 1, 128-64-32), or a :class:`DuelingQNetwork`."""
+    in_features = input_size(observations) * frame_stack
+    if dueling:
+        return DuelingQNetwork(in_features, hidden)
+    return MLP(in_features=in_features, out_features=N_ACTIONS, num_cells=list(hidden), activation_class=nn.ReLU)
+
+
+def make_actor(q_network: nn.Module, observations=()) -> QValueActor:
+    """Greedy ``QValueActor`` reading ``observation`` (or ``dqn_input``, the state and the
+    declared blocks) and writing an integer ``action``."""
+    return QValueActor(q_network, in_keys=[input_key(observations)], spec=Categorical(N_ACTIONS, dtype=torch.int64))
 
 
 class FrameStackPolicy(TensorDictModuleBase):
@@ -67,9 +117,9 @@ class FrameStackPolicy(TensorDictModuleBase):
     in_keys = ["observation"]
     out_keys = ["action"]
 
-    def __init__(self, actor: QValueActor, k: int):
+    def __init__(self, actor: QValueActor, k: int, key: str = "observation"):
         super().__init__()
-        self.actor, self.k = actor, k
+        self.actor, self.k, self.key = actor, k, key
         self._window = None
 
     def reset_episode(self, info: dict) -> None:
@@ -77,8 +127,8 @@ class FrameStackPolicy(TensorDictModuleBase):
         self._window = None
 
     def forward(self, tensordict):
-        """Push ``observation`` into the window and act on the stacked window."""
-        state = tensordict["observation"]
+        """Push the input (``observation`` or ``dqn_input``) into the window and act on the stacked window."""
+        state = tensordict[self.key]
         if self._window is None or self._window.shape[:-1] != state.shape[:-1]:
             if self._window is not None:
                 raise MjnavError(f"FrameStackPolicy got observations of batch shape {tuple(state.shape[:-1])} "
@@ -86,25 +136,55 @@ class FrameStackPolicy(TensorDictModuleBase):
             self._window = state.repeat(*([1] * (state.ndim - 1)), self.k)
         else:
             self._window = torch.cat([self._window[..., state.shape[-1]:], state], dim=-1)
-        tensordict.set("observation", self._window)
+        tensordict.set(self.key, self._window)
         tensordict = self.actor(tensordict)
-        tensordict.set("observation", state)
+        tensordict.set(self.key, state)
         return tensordict
 
 
-def with_frame_stack(actor: QValueActor, frame_stack: int):
-    """``actor`` as run_episode drives it: itself, or a :class:`FrameStackPolicy` over it."""
-    return actor if frame_stack == 1 else FrameStackPolicy(actor, frame_stack)
+class DeclaredObservationPolicy(TensorDictModuleBase):
+    """A DQN policy that reads optional observation blocks: declares them
+    (``observations``, so the bench builds its env with them), concatenates them after
+    the state with the same ``CatTensors`` as training, then acts."""
+
+    in_keys = ["observation"]
+    out_keys = ["action"]
+
+    def __init__(self, inner, observations):
+        super().__init__()
+        self.inner = inner
+        self.observations = check_perception(observations)
+        self.in_keys = ["observation", *self.observations]
+        self.concat = make_input_transform(self.observations)
+
+    def reset_episode(self, info: dict) -> None:
+        """A new episode: the inner frame stack (if any) forgets the last one."""
+        if hasattr(self.inner, "reset_episode"):
+            self.inner.reset_episode(info)
+
+    def forward(self, tensordict):
+        """Concatenate the declared blocks into ``dqn_input`` and act."""
+        return self.inner(self.concat(tensordict))
 
 
-def make_policy(q_network: nn.Module, frame_stack: int = 1):
+def with_frame_stack(actor: QValueActor, frame_stack: int, observations=()):
+    """``actor`` as run_episode drives it: itself, or a :class:`FrameStackPolicy` over it,
+    inside a :class:`DeclaredObservationPolicy` when it reads optional blocks."""
+    key = input_key(observations)
+    policy = actor if frame_stack == 1 else FrameStackPolicy(actor, frame_stack, key)
+    return DeclaredObservationPolicy(policy, observations) if check_perception(observations) else policy
+
+
+def make_policy(q_network: nn.Module, frame_stack: int = 1, observations=()):
     """The greedy policy of ``q_network`` for run_episode, in eval mode."""
-    return with_frame_stack(make_actor(q_network), frame_stack).eval()
+    return with_frame_stack(make_actor(q_network, observations), frame_stack, observations).eval()
 
 
 def q_network_of(actor) -> nn.Module:
-    """The Q-network inside an actor built by :func:`make_actor` or a :class:`FrameStackPolicy`
-    (what a weights file stores)."""
+    """The Q-network inside an actor built by :func:`make_actor`, a :class:`FrameStackPolicy`
+    or a :class:`DeclaredObservationPolicy` (what a weights file stores)."""
+    if isinstance(actor, DeclaredObservationPolicy):
+        actor = actor.inner
     if isinstance(actor, FrameStackPolicy):
         actor = actor.actor
     # QValueActor = SafeSequential(TensorDictModule(q_network), QValueModule)
@@ -126,13 +206,14 @@ def policy_from_weights(path: "str | Path"):
         raise MjnavError(f"{path} is not a {WEIGHTS_FORMAT} file")
     try:
         frame_stack = int(data.get("frame_stack", 1))
-        q_network = make_q_network(tuple(data["hidden"]), frame_stack)
+        if frame_stack < 1:
+            raise ValueError(f"frame_stack {frame_stack}, not >= 1")
+        observations = check_perception(list(data.get("observations", ())))
+        q_network = make_q_network(tuple(data["hidden"]), frame_stack, observations, bool(data.get("dueling", False)))
         q_network.load_state_dict(data["q_network"])
-    except (KeyError, RuntimeError, TypeError, ValueError) as e:
+    except (KeyError, RuntimeError, TypeError, ValueError, MjnavError) as e:
         raise MjnavError(f"DQN weights {path} do not match the network ({type(e).__name__}: {e})") from None
-    if frame_stack < 1:
-        raise MjnavError(f"DQN weights {path} have frame_stack {frame_stack}, not >= 1")
-    return make_policy(q_network, frame_stack)
+    return make_policy(q_network, frame_stack, observations)
 
 
 def load_policy(tier: str) -> QValueActor:
@@ -156,5 +237,7 @@ def load_policy(tier: str) -> QValueActor:
     return policy_from_weights(WEIGHTS_DIR / name)
 
 
-__all__ = ["WEIGHTS_DIR", "WEIGHTS_FORMAT", "WEIGHTS_MANIFEST", "weights_manifest", "FrameStackPolicy", "load_policy",
-           "make_actor", "make_policy", "make_q_network", "policy_from_weights", "q_network_of", "with_frame_stack"]
+__all__ = ["DQN_INPUT_KEY", "WEIGHTS_DIR", "WEIGHTS_FORMAT", "WEIGHTS_MANIFEST", "weights_manifest",
+           "DeclaredObservationPolicy", "DuelingQNetwork", "FrameStackPolicy", "input_key", "input_size", "load_policy",
+           "make_actor", "make_input_transform", "make_policy", "make_q_network", "policy_from_weights", "q_network_of",
+           "with_frame_stack"]

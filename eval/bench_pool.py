@@ -21,6 +21,7 @@ from typing import Callable, Optional, Sequence
 import torch
 
 import mjnav.supervisor as supervisor
+from mjnav.agents.contract import agent_observations
 from mjnav.envs.dm import make_env
 from mjnav.errors import MjnavError
 from mjnav.eval import agent_clock
@@ -40,11 +41,15 @@ def run_chunk(tier: str, episode_set: EpisodeSet, agents: Sequence[str],
     (agent, episode) order. An agent that fails, exits or hangs past
     ``agent_step_timeout`` seconds on one step raises one MjnavError (see ``run_episode``).
     """
-    env = make_env(tier, world_seeds=list(episode_set.seeds))
+    envs = {}  # one env per set of declared observation blocks
     spec = get_tier(tier)
     out = []
     for agent in agents:
         policy = load_agent_guarded(agent, tier, agent_step_timeout)
+        blocks = agent_observations(policy, agent)
+        if blocks not in envs:
+            envs[blocks] = make_env(tier, world_seeds=list(episode_set.seeds), perception=blocks)
+        env = envs[blocks]
         for i, seed in enumerate(episode_set.seeds):
             record = run_episode(env, policy, agent, step_timeout=agent_step_timeout)
             world = env.task.world

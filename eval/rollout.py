@@ -22,6 +22,7 @@ from mjnav.agents.registry import load_agent
 from mjnav.errors import MjnavError
 from mjnav.eval.agent_clock import AgentClock, AgentStepTimeout
 from mjnav.eval.records import PHYSICS_STATS, EpisodeRecord
+from mjnav.tasks.perception import PERCEPTION_OPTIONS
 from mjnav.tasks.spaces import N_ACTIONS
 
 DEFAULT_AGENT_STEP_TIMEOUT_S = 60.0
@@ -32,7 +33,7 @@ reliably; 0 turns the limit off)."""
 _EXPECTED = f"an action is an integer index in 0..{N_ACTIONS - 1} or a one-hot of {N_ACTIONS}"
 
 
-OPTIONAL_OBSERVATION_KEYS = ("proprio", "elevation")
+OPTIONAL_OBSERVATION_KEYS = tuple(k for k in PERCEPTION_OPTIONS if k not in ("pose", "goal"))
 """Perception blocks (``mjnav.tasks.perception``) passed through, under their own
 names, when the environment was built with them."""
 
@@ -41,8 +42,8 @@ def observation_tensordict(observation: dict) -> TensorDict:
     """dm_env observation dict to the TensorDict agents read.
 
     Keys: ``observation`` (the 12-value state), ``lidar``, ``pose``, ``goal``, and
-    ``proprio`` and ``elevation`` when the observation has them (an environment
-    built with ``perception=(...)``), all float32.
+    every optional block the observation has (an environment built with
+    ``perception=(...)``, see :data:`OPTIONAL_OBSERVATION_KEYS`), all float32.
     """
     td = {
         "observation": torch.as_tensor(np.asarray(observation["state"], np.float32)),

@@ -7,7 +7,7 @@ the mocap obstacles along precomputed trajectories; ``after_substep`` watches fo
 collisions; ``after_step`` casts the LiDAR once, then computes observation, reward
 terms and outcome.
 
-Observations (dict; optional ``proprio`` and ``elevation`` blocks: ``mjnav.tasks.perception``):
+Observations (dict; optional blocks such as ``proprio``, ``subgoal``, ``scan_pooled``: ``mjnav.tasks.perception``):
   state  float32 (12,)  [0:8] LiDAR sector minima / max_range (sector 0 ahead, CCW)
                         [8]   goal distance / arena diagonal (28.28 m), clipped to 1
                         [9]   heading error to the goal / pi, in [-1, 1] (+ = goal to the left)
@@ -56,8 +56,8 @@ class Navigate(composer.Task):
           world_seeds: optional sequence of world seeds, used in order (cycling) by
             successive resets; by default each reset draws a seed from the
             environment's random state.
-          perception: optional extra observation blocks, any of ``"proprio"`` and
-            ``"elevation"`` (see ``mjnav.tasks.perception``); none by default.
+          perception: optional extra observation blocks, any of
+            ``mjnav.tasks.perception.PERCEPTION_OPTIONS``; none by default.
         """
         self._spec = spec
         self._perception = Perception(spec, perception)
@@ -80,7 +80,8 @@ class Navigate(composer.Task):
         self._obs: dict[str, np.ndarray] = {
             "state": np.zeros(STATE_SIZE, np.float32), "lidar": np.zeros(spec.lidar.beams, np.float32),
             "pose": np.zeros(3), "goal": np.zeros(2),
-            **{key: np.zeros(shape, np.float32) for key, shape in self._perception.shapes.items()}}
+            **{key: np.zeros(shape, np.float32) for key, shape in self._perception.shapes.items()
+               if key not in ("pose", "goal")}}
         self._observables = {}
         for key in self._obs:
             obs = observable.Generic(lambda physics, key=key: self._obs[key])
@@ -248,10 +249,11 @@ class Navigate(composer.Task):
             self._apply_surface_friction(world)
         self.reward_terms = dict.fromkeys(REWARD_TERMS, 0.0)
         self.outcome = None
+        self._action = 3
+        self._perception.reset(world)
         self._update_observation()
         self._prev_xy = self._obs["pose"][:2].copy()
         self._prev_goal_distance = self._goal_distance
-        self._action = 3
 
     def before_step(self, physics, action, random_state):
         a = parse_action(action)
@@ -393,4 +395,5 @@ class Navigate(composer.Task):
         self._obs = {"state": state, "lidar": scan, "pose": np.array([x, y, yaw]), "goal": self._goal}
         if self._perception.shapes:
             self._obs.update(self._perception.observe(
-                self._world, self._chassis_xpos, yaw, self._roll, self._pitch, (wx, wy, wz), self._wheel_qvel))
+                self._world, self._chassis_xpos, yaw, self._roll, self._pitch, (wx, wy, wz), self._wheel_qvel,
+                scan=scan, prev_action=self._action))

@@ -22,7 +22,20 @@ Agents that should perceive the terrain ask for extra blocks by name:
                             (geoms) do not show, heightfield boulders do. Clipped to
                             +-``Perception.elevation_limit``.
 
-Both blocks are clipped to sound, documented bounds (as legged_gym clips its measured
+``scan_pooled`` float32 (2N,)  the full scan pooled into N = ``POOL_BINS`` equal angular bins,
+                            bin k centred on 360 k / N degrees CCW from ahead: [0:N] the
+                            bins' minima, [N:2N] their means, both / max range.
+``prev_action`` float32 (4,) one-hot of the action taken at the last step (``stop`` at a reset).
+``subgoal``   float32 (4,)  a waypoint 2 m ahead on the shortest path to the goal over the
+                            static map A* plans on, and the geodesic distance to the goal
+                            (``mjnav.tasks.subgoal``).
+``geodesic``  float32 (1,)  the geodesic distance to the goal (m, cost-weighted on v2) over
+                            that map: what potential-based reward shaping reads.
+``pose``, ``goal``  float32 (3,), (2,)  the robot's x, y, yaw and the goal's x, y: what the
+                            A* agent reads (the task's ``pose`` and ``goal`` observations).
+
+None of them is privileged: each is what the A* agent receives (the static map, its
+cost, the pose and goal) or what the robot senses. The blocks are clipped to sound, documented bounds (as legged_gym clips its measured
 heights), so that the TorchRL specs and Gymnasium spaces built from
 ``Perception.bounds`` always hold the observations.
 """
@@ -36,8 +49,10 @@ import numpy as np
 
 from mjnav.errors import MjnavError
 from mjnav.sim.tiers import TierSpec
+from mjnav.tasks.spaces import N_ACTIONS
+from mjnav.tasks.subgoal import GEODESIC_LIMIT, SUBGOAL_SIZE, SubgoalGuide
 
-PERCEPTION_OPTIONS = ("proprio", "elevation")
+PERCEPTION_OPTIONS = ("proprio", "elevation", "scan_pooled", "prev_action", "subgoal", "geodesic", "pose", "goal")
 """The optional observation blocks, by name."""
 PROPRIO_SIZE = 6
 """Entries of the ``proprio`` block."""
@@ -54,6 +69,8 @@ PROPRIO_LIMIT = 5.0
 inside: |roll|, |pitch| < 1 until a tip-over ends the episode, wheel speeds about 1 at
 full forward speed (the actuators' control range is 1.6); only a tumbling robot
 reaches it (mjnav choice)."""
+POOL_BINS = 24
+"""Angular bins of the ``scan_pooled`` block (mjnav choice: 15 degrees each)."""
 ELEVATION_MARGIN = 0.5
 """Slack (m) of the ``elevation`` bound beyond the tier's terrain span (mjnav choice)."""
 
@@ -100,6 +117,28 @@ class Perception:
         if "elevation" in self.options:
             self.shapes["elevation"] = (ELEVATION_GRID * ELEVATION_GRID,)
             self.bounds["elevation"] = (-self.elevation_limit, self.elevation_limit)
+        if "scan_pooled" in self.options:
+            if spec.lidar.beams % POOL_BINS:
+                raise MjnavError(f"scan_pooled needs a beam count divisible by {POOL_BINS}, got {spec.lidar.beams}")
+            self.shapes["scan_pooled"] = (2 * POOL_BINS,)
+            self.bounds["scan_pooled"] = (0.0, 1.0)
+        if "prev_action" in self.options:
+            self.shapes["prev_action"] = (N_ACTIONS,)
+            self.bounds["prev_action"] = (0.0, 1.0)
+        diagonal = spec.arena_size * math.sqrt(2)
+        if "subgoal" in self.options:
+            self.shapes["subgoal"] = (SUBGOAL_SIZE,)
+            self.bounds["subgoal"] = (-1.0, GEODESIC_LIMIT)
+        if "geodesic" in self.options:
+            self.shapes["geodesic"] = (1,)
+            self.bounds["geodesic"] = (0.0, GEODESIC_LIMIT * diagonal)
+        if "pose" in self.options:
+            self.shapes["pose"] = (3,)
+            self.bounds["pose"] = (-max(spec.arena_half, math.pi) - 1.0, max(spec.arena_half, math.pi) + 1.0)
+        if "goal" in self.options:
+            self.shapes["goal"] = (2,)
+            self.bounds["goal"] = (-spec.arena_half, spec.arena_half)
+        self._guide = SubgoalGuide(spec) if {"subgoal", "geodesic"} & set(self.options) else None
         offsets = (np.arange(ELEVATION_GRID) - (ELEVATION_GRID - 1) / 2) * ELEVATION_SPACING
         ahead, left = np.meshgrid(offsets + ELEVATION_AHEAD, offsets, indexing="ij")
         self._grid_body = np.stack([ahead.ravel(), left.ravel()], axis=-1)  # (E*E, 2) in the heading frame
@@ -119,11 +158,37 @@ class Perception:
         pts[:, 1] = y + s * gb[:, 0] + c * gb[:, 1]
         return pts
 
+    def reset(self, world) -> None:
+        """A new episode on ``world`` (the sub-goal's distance field is computed here)."""
+        if self._guide is not None:
+            self._guide.reset(world)
+
+    def geodesic(self, x: float, y: float) -> float:
+        """Geodesic distance (m) from (x, y) to the goal; needs ``subgoal`` or ``geodesic``."""
+        return self._guide.geodesic(x, y)
+
     def observe(self, world, chassis_xpos, yaw: float, roll: float, pitch: float, body_angvel,
-                wheel_speeds) -> dict[str, np.ndarray]:
-        """The requested blocks for the current step."""
+                wheel_speeds, scan=None, prev_action: int = 3) -> dict[str, np.ndarray]:
+        """The requested blocks for the current step (``pose`` and ``goal`` come from the task)."""
         out = {}
         spec = self.spec
+        if "scan_pooled" in self.options:
+            beams = np.asarray(scan, np.float32)
+            per_bin = beams.size // POOL_BINS
+            # Bin 0 centred ahead: beams -per_bin/2 .. +per_bin/2 (rolled so bin k is contiguous).
+            bins = np.roll(beams, per_bin // 2).reshape(POOL_BINS, per_bin) / np.float32(spec.lidar.max_range)
+            out["scan_pooled"] = np.concatenate([bins.min(axis=1), bins.mean(axis=1)]).astype(np.float32)
+        if "prev_action" in self.options:
+            one_hot = np.zeros(N_ACTIONS, np.float32)
+            one_hot[prev_action] = 1.0
+            out["prev_action"] = one_hot
+        if self._guide is not None:
+            x, y = float(chassis_xpos[0]), float(chassis_xpos[1])
+            if "subgoal" in self.options:
+                out["subgoal"] = self._guide.observe(x, y, yaw)
+            if "geodesic" in self.options:
+                out["geodesic"] = np.array([min(self._guide.geodesic(x, y),
+                                                GEODESIC_LIMIT * self._guide.diagonal)], np.float32)
         if "proprio" in self.options:
             wx, wy, _wz = body_angvel
             wl, wr = (float(w) for w in wheel_speeds)

@@ -227,7 +227,8 @@ def test_tier_mixture_puts_world_i_on_tier_i_mod_3():
 
 def test_presets():
     assert preset_config("paper") == DQNConfig()
-    assert set(PRESETS) == {"paper", "best"}
+    assert set(PRESETS) == {"paper", "best", "planner"}
+    assert preset_config("planner").validate().observations == ("scan_pooled", "prev_action", "subgoal")
     assert preset_config("best", seed=3).seed == 3
     with pytest.raises(MjnavError, match="unknown preset"):
         preset_config("fastest")

@@ -10,6 +10,7 @@ set it) before this module imports mujoco.
 from __future__ import annotations
 
 from mjnav.commands.video_options import held_out_world_seeds
+from mjnav.agents.contract import agent_observations
 from mjnav.envs.dm import check_seed, make_env
 from mjnav.errors import MjnavError
 from mjnav.eval.rollout import load_agent_guarded
@@ -67,7 +68,7 @@ def run(args) -> int:
         world_seed = held_out_world_seeds(args.tier, args.episode + 1)[args.episode]
     policy = load_agent_guarded(args.agent, args.tier, step_timeout)
     agent_name = str(args.agent)
-    env = make_env(args.tier, world_seeds=[world_seed])
+    env = make_env(args.tier, world_seeds=[world_seed], perception=agent_observations(policy, agent_name))
     summary = record_episode_video(env, policy, out, view=view, width=args.width, height=args.height,
                                    fps=args.fps, agent_name=agent_name, progress=args.progress,
                                    step_timeout=step_timeout)

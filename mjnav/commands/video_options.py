@@ -11,6 +11,7 @@ import os
 from pathlib import Path
 from typing import Callable, Optional
 
+from mjnav.agents.contract import agent_observations
 from mjnav.envs.dm import make_env
 from mjnav.errors import MjnavError
 from mjnav.io import check_output_dir
@@ -106,7 +107,7 @@ def record_videos_for_bench(args, tier: str, agent_name: str, policy: Callable, 
     step_timeout = getattr(args, "agent_step_timeout", DEFAULT_AGENT_STEP_TIMEOUT_S)
     summaries = []
     for i, seed in enumerate(held_out_world_seeds(tier, count)):
-        env = make_env(tier, world_seeds=[seed], **env_overrides)
+        env = make_env(tier, world_seeds=[seed], perception=agent_observations(policy, agent_name), **env_overrides)
         summaries.append(record_episode_video(
             env, policy, bench_video_path(args.video_dir, tier, agent_name, i), view=args.video_view,
             agent_name=agent_name, progress=False, step_timeout=step_timeout))

@@ -13,6 +13,7 @@ from mjnav.sim.tiers import TierSpec
 from mjnav.tasks.spaces import OUTCOME_FLAGS
 from mjnav.training.dqn.checkpoint import Progress
 from mjnav.training.dqn.config import DQNConfig
+from mjnav.training.dqn.shaping import TASK_REWARD_KEY
 
 EPISODE_SCALARS = ("return", "length", "success", "collision", "tipped", "stuck", "timeout", "spl", "epsilon",
                    "frames")
@@ -51,7 +52,8 @@ class EpisodeCounter:
         """Log every episode that ends in the batch ``nxt`` (world, time), in time order,
         up to ``cfg.episodes``; returns whether a validation and a checkpoint are due."""
         cfg = self.cfg
-        rewards = nxt["reward"][..., 0].numpy()
+        # The task's reward (a training reward, if any, keeps it under task_reward).
+        rewards = nxt[TASK_REWARD_KEY if TASK_REWARD_KEY in nxt.keys() else "reward"][..., 0].numpy()
         dones = nxt["done"][..., 0].numpy()
         eval_due = ckpt_due = False
         for t in range(rewards.shape[1]):

@@ -171,6 +171,7 @@ def restore_trainer_state(data: dict, parts: DQNParts) -> Progress:
 def policy_weights(cfg: DQNConfig, parts: DQNParts, progress: Progress) -> dict:
     """The policy alone, in the shipped-weights format (what ``best.pt`` holds)."""
     return {"format": WEIGHTS_FORMAT, "hidden": list(cfg.hidden), "frame_stack": cfg.frame_stack,
+            "observations": list(cfg.observations), "dueling": cfg.dueling,
             "q_network": q_network_of(parts.actor).state_dict(),
             "episodes": progress.episodes, "frames": progress.frames, "tier": cfg.tier}
 

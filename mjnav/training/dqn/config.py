@@ -12,7 +12,9 @@ from dataclasses import dataclass
 
 from mjnav.errors import MjnavError
 from mjnav.sim.tiers import LATEST_VERSION, TIER_IDS, TIERS, expand_tiers, resolve_tier, tier_names
-from mjnav.tasks.spaces import N_ACTIONS, STATE_SIZE
+from mjnav.agents.dqn import input_size
+from mjnav.tasks.perception import check_perception
+from mjnav.tasks.spaces import N_ACTIONS
 
 
 MAX_UTD_RATIO = 64
@@ -27,6 +29,8 @@ MAX_FRAME_STACK = 16
 """Most states ``frame_stack`` may concatenate."""
 MAX_N_STEPS = 32
 """Longest ``n_steps`` return."""
+EPS_SCHEDULES = ("episode", "linear")
+"""``DQNConfig.eps_schedule`` values."""
 TRAIN_TIERS = (*TIERS, *TIER_IDS, "all", *(f"all-{v}" for v in ("v1", "v2")))
 """Training tiers: one tier (a name means its newest version), or ``all`` / ``all-v1``: a
 mixture, world i of the batch on tier i mod 3."""
@@ -87,6 +91,38 @@ class DQNConfig:
     frame_stack: int = 1
     """The policy sees its last k 12-value states concatenated (TorchRL CatFrames); 1 = the paper's
     single state (not in Table 1)."""
+    observations: tuple[str, ...] = ()
+    """Optional observation blocks the network reads after the 12-value state, e.g. subgoal,scan_pooled,
+    prev_action (mjnav.tasks.perception); empty: the paper's 12 values alone (not in Table 1)."""
+    dueling: bool = False
+    """Dueling Q-network head, Q = V + A - mean(A) (Wang et al. 2016; not in Table 1)."""
+    eps_schedule: str = "episode"
+    """episode: epsilon times eps_decay after every episode (paper Table 1); linear: from eps_init to
+    eps_end over eps_frames collected frames (EGreedyModule's annealing; not in Table 1)."""
+    eps_frames: int = 500_000
+    """Frames of the linear epsilon schedule (eps_schedule=linear only; not in Table 1)."""
+    shaping_scale: float = 0.0
+    """Training-only potential-based shaping (Ng et al. 1999): gamma Phi(s') - Phi(s) with Phi = -this x the
+    geodesic distance to the goal (m) over the static map, Phi = 0 at a terminal state; 0 = off (not in Table 1)."""
+    progress_term: bool = True
+    """Keep the task's +2 progress term in the training reward (false: it is taken out; training only;
+    not in Table 1)."""
+    near_obstacle_penalty: float = 0.0
+    """Training-only reward added at every step whose nearest LiDAR sector reads under
+    near_obstacle_distance (a negative number; 0 = off; not in Table 1)."""
+    near_obstacle_distance: float = 0.5
+    """Range (m) below which near_obstacle_penalty applies (not in Table 1)."""
+    stuck_penalty: float = 0.0
+    """Training-only reward added when an episode ends stuck (v2; a negative number; 0 = off; not in Table 1)."""
+    demo_episodes: int = 0
+    """A* demonstration episodes collected before training into a second replay buffer (DQfD, Hester et al.
+    2018); 0 = none (not in Table 1)."""
+    demo_fraction: float = 0.25
+    """Share of every mini-batch drawn from the demonstrations (demo_episodes > 0; not in Table 1)."""
+    margin: float = 0.8
+    """DQfD large-margin loss: margin of a non-demonstrated action (Hester et al. 2018: 0.8; not in Table 1)."""
+    margin_weight: float = 1.0
+    """Weight of the large-margin loss on demonstration samples (Hester et al. 2018: 1.0; not in Table 1)."""
     learning_starts: int = 1000
     """Transitions collected before the first update (not in Table 1; mjnav choice)."""
     num_envs: int = 8
@@ -158,6 +194,24 @@ class DQNConfig:
         for name in ("double_dqn", "prioritized"):
             if not isinstance(getattr(self, name), bool):
                 raise MjnavError(f"{name} must be true or false, got {getattr(self, name)!r}")
+        self.observations = check_perception(self.observations)
+        if self.eps_schedule not in EPS_SCHEDULES:
+            raise MjnavError(f"eps_schedule must be one of {', '.join(EPS_SCHEDULES)}, got {self.eps_schedule!r}")
+        for name in ("shaping_scale", "near_obstacle_penalty", "near_obstacle_distance", "stuck_penalty",
+                     "demo_fraction", "margin", "margin_weight"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+                raise MjnavError(f"{name} must be a finite number, got {value!r}")
+        if not (self.shaping_scale >= 0 and self.near_obstacle_penalty <= 0 and self.stuck_penalty <= 0
+                and self.near_obstacle_distance > 0 and 0 < self.demo_fraction < 1 and self.margin >= 0
+                and self.margin_weight >= 0):
+            raise MjnavError("need shaping_scale >= 0, near_obstacle_penalty <= 0, stuck_penalty <= 0, "
+                             "near_obstacle_distance > 0, 0 < demo_fraction < 1, margin >= 0, margin_weight >= 0")
+        if self.eps_frames <= 0 or self.demo_episodes < 0:
+            raise MjnavError(f"need eps_frames > 0 and demo_episodes >= 0, got {self.eps_frames}, {self.demo_episodes}")
+        for name in ("dueling", "progress_term"):
+            if not isinstance(getattr(self, name), bool):
+                raise MjnavError(f"{name} must be true or false, got {getattr(self, name)!r}")
         if self.tier not in TRAIN_TIERS:
             raise MjnavError(f"unknown tier {self.tier!r}; valid training tiers: {', '.join(TRAIN_TIERS)}")
         for tier in self.eval_tiers:
@@ -185,7 +239,7 @@ class DQNConfig:
         """(replay buffer bytes, network bytes) this run will allocate, roughly: each
         transition stores the stacked observation twice (float32) plus a few scalars; the
         network, its target copy and Adam's two moments hold four copies of the weights."""
-        obs = STATE_SIZE * self.frame_stack
+        obs = input_size(self.observations) * self.frame_stack
         buffer = self.buffer_size * (2 * obs + 8) * 4
         sizes = [obs, *self.hidden, N_ACTIONS]
         weights = sum(a * b + b for a, b in zip(sizes[:-1], sizes[1:]))
@@ -225,6 +279,13 @@ PRESETS: dict[str, dict] = {
     # beat the paper preset's best validation check: frame stacking (mean validation SPL
     # 0.650 vs 0.568) and soft target updates (0.572); README, "DQN ablation".
     "best": {"frame_stack": 4, "target_update": "soft", "tau": 0.005},
+    # Issue 21's starting point: the best preset with the planner's knowledge (a sub-goal on
+    # the static map's shortest path), a pooled scan and the previous action, a long horizon,
+    # a lower learning rate (both leads of the last round), potential-based shaping on the
+    # geodesic distance, a linear epsilon over frames.
+    "planner": {"frame_stack": 4, "target_update": "soft", "tau": 0.005, "gamma": 0.99, "lr": 3e-4,
+                "observations": ("subgoal", "scan_pooled", "prev_action"), "shaping_scale": 5.0,
+                "eps_schedule": "linear", "eps_frames": 300_000, "buffer_size": 200_000},
 }
 """Named starting points of ``mjnav train --preset``: DQNConfig fields that differ
 from the defaults. ``paper`` is the defaults: Table 1, plus the choices it leaves
@@ -276,6 +337,12 @@ def require_ray():
     return ray
 
 
-def epsilon_after(episodes: int, cfg: DQNConfig) -> float:
-    """Exploration rate after ``episodes`` finished episodes (paper Table 1 schedule)."""
+def epsilon_after(episodes: int, cfg: DQNConfig, frames: int = 0) -> float:
+    """Exploration rate after ``episodes`` finished episodes (paper Table 1 schedule), or
+    after ``frames`` collected frames under ``eps_schedule="linear"``: TorchRL
+    ``EGreedyModule``'s linear annealing from eps_init to eps_end over eps_frames, in
+    closed form (a test checks it against ``EGreedyModule.step``)."""
+    if cfg.eps_schedule == "linear":
+        fraction = min(frames / cfg.eps_frames, 1.0)
+        return max(cfg.eps_end, cfg.eps_init - (cfg.eps_init - cfg.eps_end) * fraction)
     return max(cfg.eps_end, cfg.eps_init * cfg.eps_decay ** episodes)

@@ -29,49 +29,73 @@ with warnings.catch_warnings():
 from torchrl.data import (Categorical, LazyTensorStorage, TensorDictPrioritizedReplayBuffer,
                           TensorDictReplayBuffer)
 from torchrl.data.postprocs import MultiStep
-from torchrl.envs import CatFrames, EnvBase, RewardScaling, TransformedEnv
+from torchrl.envs import CatFrames, Compose, EnvBase, RewardScaling, TransformedEnv
 from torchrl.envs.utils import ExplorationType
 from torchrl.modules import EGreedyModule, QValueActor
 from torchrl.objectives import DQNLoss, HardUpdate, SoftUpdate
 from torchrl.objectives.utils import TargetNetUpdater
 
-from mjnav.agents.dqn import make_actor, make_q_network
+from mjnav.agents.dqn import input_key, make_actor, make_input_transform, make_q_network
 from mjnav.envs.torchrl_env import NavigationEnv, make_torchrl_env
 from mjnav.errors import MjnavError
+from mjnav.tasks.perception import check_perception
 from mjnav.tasks.spaces import N_ACTIONS
 from mjnav.training.dqn.config import DQNConfig, require_ray, world_tiers
 from mjnav.training.dqn.learner import Learner
+from mjnav.training.dqn.shaping import TrainingReward, reward_options_active
 
-BUFFER_KEYS = ("observation", "action", ("next", "observation"), ("next", "reward"),
-               ("next", "done"), ("next", "terminated"), ("next", "truncated"))
-"""Keys the learner needs. The 360-beam scan and the bookkeeping keys stay out of
-the replay buffer (they would make 50k transitions ~150 MB instead of ~6 MB)."""
 DONE_KEYS = (("next", "done"), ("next", "terminated"), ("next", "truncated"))
 
 
-def make_training_env(tiers: tuple[str, ...], seed: int, max_steps: int, frame_stack: int) -> EnvBase:
+def buffer_keys(cfg: DQNConfig) -> tuple:
+    """Keys the learner needs: the network's input (``observation``, or ``dqn_input`` with
+    declared blocks), the action, and the next input, reward and done flags. The
+    360-beam scan and the bookkeeping keys stay out of the replay buffer (they would
+    make 50k transitions ~150 MB instead of ~6 MB)."""
+    key = input_key(cfg.observations)
+    return (key, "action", ("next", key), ("next", "reward"), *DONE_KEYS)
+
+
+def env_blocks(cfg: DQNConfig) -> tuple[str, ...]:
+    """The blocks the training env computes: the network's, plus ``geodesic`` for shaping."""
+    extra = ("geodesic",) if cfg.shaping_scale > 0 else ()
+    return check_perception((*cfg.observations, *extra))
+
+
+def make_training_env(tiers: tuple[str, ...], seed: int, cfg: DQNConfig) -> EnvBase:
     """The training env: one world per entry of ``tiers`` (world streams seeded by
-    ``seed``), under TorchRL's ``CatFrames`` when ``frame_stack > 1``."""
+    ``seed``) with the blocks of :func:`env_blocks`, under TorchRL transforms: the
+    training reward (:class:`~mjnav.training.dqn.shaping.TrainingReward`) when
+    ``cfg`` asks for one, ``CatTensors`` of the declared blocks, and ``CatFrames``
+    when ``cfg.frame_stack > 1``."""
     tier = tiers[0] if len(set(tiers)) == 1 else tiers
-    env = make_torchrl_env(tier, seed=seed, num_envs=len(tiers), max_steps=max_steps)
-    if frame_stack == 1:
+    env = make_torchrl_env(tier, seed=seed, num_envs=len(tiers), max_steps=cfg.max_steps, perception=env_blocks(cfg))
+    transforms = []
+    if reward_options_active(cfg):
+        transforms.append(TrainingReward.from_config(cfg, env.tier_spec.lidar.max_range))
+    concat = make_input_transform(cfg.observations)
+    if concat is not None:
+        transforms.append(concat)
+    if cfg.frame_stack > 1:
+        transforms.append(CatFrames(N=cfg.frame_stack, dim=-1, in_keys=[input_key(cfg.observations)]))
+    if not transforms:
         return env
-    return TransformedEnv(env, CatFrames(N=frame_stack, dim=-1, in_keys=["observation"]))
+    return TransformedEnv(env, Compose(*transforms))
 
 
-def make_actor_training_env(tiers: tuple[str, ...], seed: int, max_steps: int, frame_stack: int) -> EnvBase:
+def make_actor_training_env(tiers: tuple[str, ...], seed: int, cfg: DQNConfig) -> EnvBase:
     """:func:`make_training_env` for a Ray actor, which first seeds the actor's torch
     (its epsilon-greedy draws) with ``seed``: a Ray worker starts on an arbitrary
     torch seed, so the actors would otherwise explore on unrelated, unrepeatable streams."""
     torch.manual_seed(seed)
-    return make_training_env(tiers, seed, max_steps, frame_stack)
+    return make_training_env(tiers, seed, cfg)
 
 
 def make_env_factory(cfg: DQNConfig, seed: int) -> Callable[[], EnvBase]:
     """A picklable factory of the training env: ``cfg.num_envs`` worlds of ``cfg.tier``
     (``all``: a mixture, see ``config.world_tiers``) in one TorchRL env whose world
     streams are seeded by ``seed``."""
-    return functools.partial(make_training_env, tuple(world_tiers(cfg)), seed, cfg.max_steps, cfg.frame_stack)
+    return functools.partial(make_training_env, tuple(world_tiers(cfg)), seed, cfg)
 
 
 def make_env(cfg: DQNConfig) -> EnvBase:
@@ -102,7 +126,7 @@ def make_ray_env_factories(cfg: DQNConfig, frames: int = 0) -> list[Callable[[],
     its worlds' streams and its actor's torch (:func:`make_actor_training_env`)."""
     tiers, m = world_tiers(cfg), cfg.num_envs // cfg.collectors
     return [functools.partial(make_actor_training_env, tuple(tiers[k * m:(k + 1) * m]),
-                              ray_world_seed(cfg, frames, k), cfg.max_steps, cfg.frame_stack)
+                              ray_world_seed(cfg, frames, k), cfg)
             for k in range(cfg.collectors)]
 
 
@@ -300,11 +324,12 @@ class ReplayPreprocessing:
         self.multi_step = MultiStep(gamma=cfg.gamma, n_steps=cfg.n_steps) if cfg.n_steps > 1 else None
         self.scaling = (RewardScaling(loc=0.0, scale=cfg.reward_scale, in_keys=[("next", "reward")])
                         if cfg.reward_scale != 1.0 else None)
-        self.keys = BUFFER_KEYS + (("steps_to_next_obs",) if self.multi_step is not None else ())
+        self.buffer_keys = buffer_keys(cfg)
+        self.keys = self.buffer_keys + (("steps_to_next_obs",) if self.multi_step is not None else ())
 
     def __call__(self, batch):
         """The flat replay transitions of ``batch`` (world, time)."""
-        batch = batch.select(*BUFFER_KEYS)
+        batch = batch.select(*self.buffer_keys)
         if self.multi_step is not None:
             done_flags = {key: batch.get(key) for key in DONE_KEYS}
             batch = self.multi_step(batch)
@@ -344,7 +369,7 @@ def make_parts(cfg: DQNConfig) -> DQNParts:
     order fixes which random numbers initialise the Q-network)."""
     torch.manual_seed(cfg.seed)
     env = make_env(cfg) if cfg.collector == "sync" else None
-    actor = make_actor(make_q_network(cfg.hidden, cfg.frame_stack))
+    actor = make_actor(make_q_network(cfg.hidden, cfg.frame_stack, cfg.observations, cfg.dueling), cfg.observations)
     exploration = make_exploration(cfg)
     policy = make_timed_policy(actor, exploration)
     loss, target_updater = make_loss(cfg, actor)

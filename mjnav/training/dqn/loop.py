@@ -70,10 +70,10 @@ def train(cfg: DQNConfig | None = None, out_dir: "str | Path | None" = None, res
         truncate_scalar_logs(run_dir / "log", state.episodes)
         del ckpt  # the replay buffer's copy is large
     logger = make_logger(cfg.logger, run_dir / "log")
-    validator = Validator(validation_tiers(cfg), cfg.eval_episodes) if cfg.eval_episodes > 0 else None
+    validator = Validator(validation_tiers(cfg), cfg.eval_episodes, cfg.observations) if cfg.eval_episodes > 0 else None
     # An async or Ray collector copies the policy when it is built, and acts with that
     # copy until the first weight push: give it the epsilon the run has reached.
-    parts.exploration.eps.fill_(epsilon_after(state.episodes, cfg))
+    parts.exploration.eps.fill_(epsilon_after(state.episodes, cfg, state.frames))
     with sigint_ignored():  # its worker processes leave Ctrl-C to this loop
         collector = make_collector(cfg, parts, frames=state.frames)
     if torch_rng is not None:
@@ -94,7 +94,7 @@ def train(cfg: DQNConfig | None = None, out_dir: "str | Path | None" = None, res
             done_training = state.episodes >= cfg.episodes
             iterator = iter(collector)
             while not done_training:
-                parts.exploration.eps.fill_(epsilon_after(state.episodes, cfg))
+                parts.exploration.eps.fill_(epsilon_after(state.episodes, cfg, state.frames))
                 t0 = time.perf_counter()
                 batch = next(iterator).reshape(cfg.num_envs, -1)  # (world, time)
                 timing["collect"] += time.perf_counter() - t0
@@ -114,7 +114,7 @@ def train(cfg: DQNConfig | None = None, out_dir: "str | Path | None" = None, res
                 if cfg.collector in ("async", "ray"):
                     # The workers' next batches act with these weights and this epsilon.
                     t0 = time.perf_counter()
-                    parts.exploration.eps.fill_(epsilon_after(state.episodes, cfg))
+                    parts.exploration.eps.fill_(epsilon_after(state.episodes, cfg, state.frames))
                     collector.update_policy_weights_()
                     timing["weight_push"] += time.perf_counter() - t0
                 if state.history["returns"]:
@@ -198,7 +198,7 @@ def _check_finite(parts: DQNParts, state: Progress, run_dir: Path) -> None:
 
 def _validate(validator, cfg, parts, state, logger, run_dir: Path, postfix: dict) -> None:
     """Validate, log SR/SPL per tier, and keep the weights of the best mean SPL in ``best.pt``."""
-    results = validator.run(with_frame_stack(parts.actor, cfg.frame_stack))
+    results = validator.run(with_frame_stack(parts.actor, cfg.frame_stack, cfg.observations))
     state.history["validation"].append({"episode": state.episodes, "tiers": results})
     for tier, (sr, tier_spl) in results.items():
         logger.log_scalar(f"val_{tier}_sr", sr, step=state.episodes)

@@ -19,12 +19,14 @@ from mjnav.eval.rollout import run_episode
 class Validator:
     """Greedy evaluation of a policy on fixed validation worlds of several tiers."""
 
-    def __init__(self, tiers, episodes: int):
-        """One env per tier over its first ``episodes`` validation worlds (fingerprints checked)."""
+    def __init__(self, tiers, episodes: int, observations=()):
+        """One env per tier over its first ``episodes`` validation worlds (fingerprints
+        checked), with the optional observation blocks the policy reads."""
         self.episodes = episodes
         self.sets = {tier: load_episode_set(tier, episodes, split="validation") for tier in tiers}
         # world_seeds cycle, so every round replays the same worlds.
-        self._envs = {tier: make_env(tier, seed=0, world_seeds=list(s.seeds)) for tier, s in self.sets.items()}
+        self._envs = {tier: make_env(tier, seed=0, world_seeds=list(s.seeds), perception=observations)
+                      for tier, s in self.sets.items()}
 
     def run(self, actor) -> dict[str, tuple[float, float]]:
         """{tier: (success rate as a fraction, SPL)} of the policy ``actor``, in eval mode for the run."""

@@ -1,0 +1,91 @@
+"""Training-only reward options, as a TorchRL transform on the training env.
+
+The bench never sees them: it scores SR and SPL on the task's own episodes, whatever
+reward an agent was trained on. The transform keeps the task's reward under
+``task_reward`` (the training log's returns are the task's) and writes into
+``reward`` the task's reward plus, each optional (``DQNConfig``):
+
+* potential-based shaping (Ng, Harada and Russell 1999): ``gamma * Phi(s') - Phi(s)``
+  with ``Phi(s) = -shaping_scale * geodesic(s)``, the geodesic distance (m, cost-weighted
+  on v2) from the robot to the goal over the static map A* plans on, and
+  ``Phi = 0`` at a terminal state, so that the optimal policies are those of the task's
+  reward (the ``geodesic`` block of ``mjnav.tasks.perception`` supplies it);
+* minus the task's progress term (``progress_term=False``), which is not potential-based;
+* a penalty at every step whose nearest LiDAR sector reads under a distance;
+* a penalty when an episode ends stuck.
+"""
+
+from __future__ import annotations
+
+import torch
+from tensordict import TensorDictBase
+from torchrl.data import Composite, Unbounded
+from torchrl.envs import Transform
+
+from mjnav.tasks.spaces import STATE_SECTORS
+
+TASK_REWARD_KEY = "task_reward"
+"""Where the transform keeps the task's own reward."""
+
+
+def reward_options_active(cfg) -> bool:
+    """Whether ``cfg`` changes the training reward at all."""
+    return (cfg.shaping_scale > 0 or not cfg.progress_term or cfg.near_obstacle_penalty != 0
+            or cfg.stuck_penalty != 0)
+
+
+class TrainingReward(Transform):
+    """The training reward of ``cfg`` (see the module docstring), from the step's keys."""
+
+    def __init__(self, gamma: float, shaping_scale: float = 0.0, progress_term: bool = True,
+                 near_obstacle_penalty: float = 0.0, near_obstacle_distance: float = 0.5,
+                 stuck_penalty: float = 0.0, max_range: float = 6.0):
+        super().__init__(in_keys=["reward"], out_keys=["reward"])
+        self.gamma, self.shaping_scale, self.progress_term = float(gamma), float(shaping_scale), bool(progress_term)
+        self.near_obstacle_penalty = float(near_obstacle_penalty)
+        self.near_fraction = float(near_obstacle_distance) / float(max_range)
+        self.stuck_penalty = float(stuck_penalty)
+
+    @classmethod
+    def from_config(cls, cfg, max_range: float) -> "TrainingReward":
+        """The transform of a DQNConfig."""
+        return cls(cfg.gamma, cfg.shaping_scale, cfg.progress_term, cfg.near_obstacle_penalty,
+                   cfg.near_obstacle_distance, cfg.stuck_penalty, max_range)
+
+    def shaped(self, reward, geodesic, next_geodesic, terminated, progress, next_sectors, stuck):
+        """The training reward from the step's tensors (each (..., 1) but the sectors (..., 8))."""
+        out = reward.clone()
+        if self.shaping_scale > 0:
+            potential = -self.shaping_scale * geodesic
+            next_potential = torch.where(terminated, torch.zeros_like(next_geodesic),
+                                         -self.shaping_scale * next_geodesic)
+            out = out + self.gamma * next_potential - potential
+        if not self.progress_term:
+            out = out - progress
+        if self.near_obstacle_penalty:
+            near = next_sectors.min(dim=-1, keepdim=True).values < self.near_fraction
+            out = out + self.near_obstacle_penalty * near.to(out.dtype)
+        if self.stuck_penalty:
+            out = out + self.stuck_penalty * stuck.to(out.dtype)
+        return out
+
+    def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:
+        reward = next_tensordict.get("reward")
+        next_tensordict.set(TASK_REWARD_KEY, reward.clone())
+        zeros = torch.zeros_like(reward)
+        geodesic = tensordict.get("geodesic", zeros) if self.shaping_scale > 0 else zeros
+        next_geodesic = next_tensordict.get("geodesic", zeros) if self.shaping_scale > 0 else zeros
+        next_tensordict.set("reward", self.shaped(
+            reward, geodesic, next_geodesic, next_tensordict.get("terminated"),
+            next_tensordict.get(("reward_terms", "progress")), next_tensordict.get("observation")[..., STATE_SECTORS],
+            next_tensordict.get("stuck")))
+        return next_tensordict
+
+    def _reset(self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase) -> TensorDictBase:
+        # The key exists from the reset on, as the spec says (no step reward yet).
+        tensordict_reset.set(TASK_REWARD_KEY, torch.zeros((*tensordict_reset.batch_size, 1)))
+        return tensordict_reset
+
+    def transform_observation_spec(self, observation_spec: Composite) -> Composite:
+        observation_spec[TASK_REWARD_KEY] = Unbounded(shape=(*observation_spec.shape, 1), dtype=torch.float32)
+        return observation_spec
