@@ -44,10 +44,20 @@ WEIGHTS_MANIFEST = WEIGHTS_DIR / "dqn.json"
 """Provenance and tier map of the shipped weights for the v1 tiers."""
 
 
-def weights_manifest(version: str) -> Path:
-    """The manifest of the weights shipped for one tier version: ``dqn.json`` for v1,
-    ``dqn_<version>.json`` for later versions."""
-    return WEIGHTS_MANIFEST if version == "v1" else WEIGHTS_DIR / f"dqn_{version}.json"
+DQN_ROWS = ("dqn", "dqn-paper")
+"""The bench's DQN rows: ``dqn``, the best DQN mjnav can make under the rules (issue 21),
+and ``dqn-paper``, the paper's agent as faithfully as it can be made (12 values,
+Table 1, the task's reward)."""
+
+
+def weights_manifest(version: str, row: str = "dqn") -> Path:
+    """The manifest of the weights shipped for one tier version and bench row:
+    ``dqn.json`` / ``dqn_paper.json`` for v1, ``dqn_<version>.json`` /
+    ``dqn_paper_<version>.json`` for later versions."""
+    if row not in DQN_ROWS:
+        raise MjnavError(f"unknown DQN row {row!r}; valid: {', '.join(DQN_ROWS)}")
+    stem = row.replace("-", "_")
+    return WEIGHTS_DIR / (f"{stem}.json" if version == "v1" else f"{stem}_{version}.json")
 """Which weights file serves which tier, and how it was trained."""
 
 
@@ -216,9 +226,10 @@ def policy_from_weights(path: "str | Path"):
     return make_policy(q_network, frame_stack, observations)
 
 
-def load_policy(tier: str) -> QValueActor:
-    """The shipped DQN policy for ``tier``: a TorchRL module mapping a TensorDict
-    with ``observation`` to one with ``action`` (greedy).
+def load_policy(tier: str, row: str = "dqn") -> QValueActor:
+    """The shipped DQN policy of bench row ``row`` (:data:`DQN_ROWS`) for ``tier``: a
+    TorchRL module mapping a TensorDict with ``observation`` (and the blocks it
+    declares) to one with ``action`` (greedy).
 
     Which weights serve which tier is recorded per tier version in
     ``agents/weights/dqn.json`` (v1) and ``dqn_<version>.json`` (later versions, see
@@ -226,9 +237,9 @@ def load_policy(tier: str) -> QValueActor:
     weights.
     """
     spec = resolve_tier(tier)
-    path = weights_manifest(spec.version)
+    path = weights_manifest(spec.version, row)
     if not path.is_file():
-        raise MjnavError(f"no shipped DQN weights for {spec.id}: {path} is missing")
+        raise MjnavError(f"no shipped {row} weights for {spec.id}: {path} is missing")
     try:
         manifest = json.loads(path.read_text())
         name = manifest["tiers"][spec.name]
@@ -237,7 +248,7 @@ def load_policy(tier: str) -> QValueActor:
     return policy_from_weights(WEIGHTS_DIR / name)
 
 
-__all__ = ["DQN_INPUT_KEY", "WEIGHTS_DIR", "WEIGHTS_FORMAT", "WEIGHTS_MANIFEST", "weights_manifest",
+__all__ = ["DQN_INPUT_KEY", "DQN_ROWS", "WEIGHTS_DIR", "WEIGHTS_FORMAT", "WEIGHTS_MANIFEST", "weights_manifest",
            "DeclaredObservationPolicy", "DuelingQNetwork", "FrameStackPolicy", "input_key", "input_size", "load_policy",
            "make_actor", "make_input_transform", "make_policy", "make_q_network", "policy_from_weights", "q_network_of",
            "with_frame_stack"]

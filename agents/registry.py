@@ -18,11 +18,11 @@ import sys
 from mjnav.agents import astar, astar_oracle, dqn, qlearning, reactive
 from mjnav.errors import MjnavError
 
-SHIPPED_AGENTS = ("astar", "qlearning", "reactive", "dqn", "astar-oracle")
+SHIPPED_AGENTS = ("astar", "qlearning", "reactive", "dqn-paper", "dqn", "astar-oracle")
 """Shipped agents, in the order the bench reports them (its default list): the
 privileged reference last, below the agents it is a ceiling for."""
 DISPLAY_NAMES = {"astar": "A*", "qlearning": "Q-learning", "reactive": "Traditional (reactive)", "dqn": "DQN",
-                 "astar-oracle": "A* + mover oracle (privileged)"}
+                 "dqn-paper": "DQN (paper's agent)", "astar-oracle": "A* + mover oracle (privileged)"}
 """Row labels of the results table (the paper's Table 2 names)."""
 PRIVILEGED_AGENTS = frozenset({"astar-oracle"})
 """Shipped agents that read the privileged ``info["world"]`` (see :mod:`mjnav.agents.contract`):
@@ -42,17 +42,21 @@ def is_privileged(name: str) -> bool:
     return name in PRIVILEGED_AGENTS
 
 
-def _load_dqn(tier: str):
+def _load_dqn(tier: str, row: str = "dqn"):
     try:
-        return dqn.load_policy(tier)
+        return dqn.load_policy(tier, row)
     except MjnavError as e:
-        raise MjnavError(f"the DQN weights are not available for tier {tier!r}: {e}") from None
+        raise MjnavError(f"the {row} weights are not available for tier {tier!r}: {e}") from None
     except (FileNotFoundError, OSError) as e:
-        raise MjnavError(f"the DQN weights are not available for tier {tier!r}: {e}") from None
+        raise MjnavError(f"the {row} weights are not available for tier {tier!r}: {e}") from None
+
+
+def _load_dqn_paper(tier: str):
+    return _load_dqn(tier, "dqn-paper")
 
 
 _FACTORIES = {"astar": astar.make_policy, "qlearning": qlearning.make_policy, "reactive": reactive.make_policy,
-              "dqn": _load_dqn, "astar-oracle": astar_oracle.make_policy}
+              "dqn": _load_dqn, "dqn-paper": _load_dqn_paper, "astar-oracle": astar_oracle.make_policy}
 """Shipped agent name -> ``factory(tier)``."""
 
 

@@ -42,6 +42,12 @@ PIECES = {
     "best": ["--preset", "best"],
     "v2best": ["--preset", "best", "--tier", "medium-v2"],
     "v2paper": ["--tier", "medium-v2"],
+    # Issue 21: the planner preset (sub-goal, pooled scan, previous action, gamma 0.99, lr 3e-4,
+    # shaping, linear epsilon) on each version's tier mixture; v2 adds proprio and elevation.
+    # Checkpoints every 250 episodes: each holds the 200k-transition replay buffer (0.4-1.3 GB).
+    "planner": ["--preset", "planner", "--tier", "all-v1", "--checkpoint-every", "250"],
+    "v2planner": ["--preset", "planner", "--tier", "all-v2", "--checkpoint-every", "250", "--observations", "proprio", "elevation", "scan_pooled",
+                  "prev_action", "subgoal"],
     "combo": ["--double-dqn", "true", "--loss-function", "smooth_l1", "--grad-clip", "10", "--n-steps", "3",
               "--reward-scale", "0.01", "--frame-stack", "4"],
 }

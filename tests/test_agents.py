@@ -48,7 +48,7 @@ def test_agents_are_deterministic():
 
 
 def test_shipped_agents_and_unknown_names():
-    assert set(SHIPPED_AGENTS) == {"astar", "reactive", "qlearning", "dqn", "astar-oracle"}
+    assert set(SHIPPED_AGENTS) == {"astar", "reactive", "qlearning", "dqn-paper", "dqn", "astar-oracle"}
     with pytest.raises(MjnavError, match="unknown agent 'nope'"):
         load_agent("nope", "low-v1")
     with pytest.raises(MjnavError):

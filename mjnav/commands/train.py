@@ -21,6 +21,7 @@ import sys
 import typing
 from pathlib import Path
 
+from mjnav.agents.dqn import DQN_ROWS
 from mjnav.envs.dm import check_seed
 from mjnav.errors import MjnavError
 from mjnav.io import check_output_dir
@@ -77,6 +78,8 @@ def add_parser(subparsers) -> None:
     p.add_argument("--publish", action="store_true",
                    help="once the run has all its episodes, ship its best.pt as the reference DQN weights "
                         "(agents/weights/dqn_<tier>.pt) with command, seed, wall time and machine in dqn.json")
+    p.add_argument("--publish-as", default="dqn", metavar="ROW",
+                   help=f"the bench row --publish ships the weights as: {', '.join(DQN_ROWS)} (default dqn)")
     dqn = p.add_argument_group("DQN configuration (mjnav.training.dqn.DQNConfig)")
     fields, docs = _config_fields()
     for f, hint in fields:
@@ -115,6 +118,8 @@ def run(args: argparse.Namespace) -> int:
     """Dispatch to the chosen agent's trainer."""
     if args.agent not in AGENTS:
         raise MjnavError(f"unknown agent {args.agent!r}; trainable agents: {', '.join(AGENTS)}")
+    if args.publish_as not in DQN_ROWS:
+        raise MjnavError(f"--publish-as must be one of {', '.join(DQN_ROWS)}, got {args.publish_as!r}")
     if args.time_limit is not None and not (math.isfinite(args.time_limit) and args.time_limit > 0):
         raise MjnavError(f"--time-limit must be a positive number of seconds, got {args.time_limit}")
     if args.resume is not None:
@@ -182,6 +187,6 @@ def _maybe_publish(args, run_dir) -> int:
         print(f"not published: the run has {episodes} of {target} episodes; resume it with --publish",
               file=sys.stderr)
         return 0
-    path = publish_weights(run_dir, command=" ".join(["mjnav", *sys.argv[1:]]))
-    print(f"published {run_dir} as the reference DQN weights: {path}")
+    path = publish_weights(run_dir, command=" ".join(["mjnav", *sys.argv[1:]]), row=args.publish_as)
+    print(f"published {run_dir} as the {args.publish_as} weights: {path}")
     return 0

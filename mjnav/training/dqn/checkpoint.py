@@ -50,6 +50,8 @@ class Progress:
     """Fractional updates owed (``utd_ratio`` times frames, less the updates done)."""
     best_spl: float = -math.inf
     """Best mean validation SPL so far (the one ``best.pt`` holds)."""
+    stage: int = 0
+    """Curriculum stage (0 without a curriculum)."""
     wall_s: float = 0.0
     """Training wall time over all calls (resumes included), up to the last checkpoint."""
     history: dict = field(default_factory=_new_history)
@@ -124,7 +126,7 @@ def trainer_state(cfg: DQNConfig, parts: DQNParts, progress: Progress) -> dict:
         "config": cfg.to_dict(),
         "counters": {"episodes": progress.episodes, "frames": progress.frames, "updates": progress.updates,
                      "update_credit": progress.update_credit, "best_spl": progress.best_spl,
-                     "wall_s": progress.wall_s},
+                     "wall_s": progress.wall_s, "stage": progress.stage},
         "loss": parts.loss.state_dict(),
         "optimizer": parts.optimizer.state_dict(),
         # HardUpdate counts updates between copies; SoftUpdate has no counter.
@@ -155,7 +157,8 @@ def restore_trainer_state(data: dict, parts: DQNParts) -> Progress:
         counters = data["counters"]
         progress = Progress(episodes=int(counters["episodes"]), frames=int(counters["frames"]),
                             updates=int(counters["updates"]), update_credit=float(counters["update_credit"]),
-                            best_spl=float(counters["best_spl"]), wall_s=float(counters.get("wall_s", 0.0)))
+                            best_spl=float(counters["best_spl"]), wall_s=float(counters.get("wall_s", 0.0)),
+                            stage=int(counters.get("stage", 0)))
         if data.get("target_updater_counter") is not None and hasattr(parts.target_updater, "counter"):
             parts.target_updater.counter = int(data["target_updater_counter"])
         torch.set_rng_state(data["torch_rng"])

@@ -119,10 +119,19 @@ class DQNConfig:
     2018); 0 = none (not in Table 1)."""
     demo_fraction: float = 0.25
     """Share of every mini-batch drawn from the demonstrations (demo_episodes > 0; not in Table 1)."""
+    demo_pretrain_updates: int = 0
+    """Updates on the demonstrations alone before the first collected frame (DQfD's pre-training;
+    demo_episodes > 0; not in Table 1)."""
     margin: float = 0.8
     """DQfD large-margin loss: margin of a non-demonstrated action (Hester et al. 2018: 0.8; not in Table 1)."""
     margin_weight: float = 1.0
     """Weight of the large-margin loss on demonstration samples (Hester et al. 2018: 1.0; not in Table 1)."""
+    curriculum: bool = False
+    """Start on the easiest tier of the mixture and add the next (more movers, rougher terrain) each time
+    greedy validation success on the tiers trained so far reaches curriculum_threshold (tier all only;
+    not in Table 1)."""
+    curriculum_threshold: float = 0.7
+    """Mean validation success rate (0-1) over the stage's tiers that moves a curriculum on (not in Table 1)."""
     learning_starts: int = 1000
     """Transitions collected before the first update (not in Table 1; mjnav choice)."""
     num_envs: int = 8
@@ -207,9 +216,16 @@ class DQNConfig:
                 and self.margin_weight >= 0):
             raise MjnavError("need shaping_scale >= 0, near_obstacle_penalty <= 0, stuck_penalty <= 0, "
                              "near_obstacle_distance > 0, 0 < demo_fraction < 1, margin >= 0, margin_weight >= 0")
-        if self.eps_frames <= 0 or self.demo_episodes < 0:
-            raise MjnavError(f"need eps_frames > 0 and demo_episodes >= 0, got {self.eps_frames}, {self.demo_episodes}")
-        for name in ("dueling", "progress_term"):
+        if self.eps_frames <= 0 or self.demo_episodes < 0 or self.demo_pretrain_updates < 0:
+            raise MjnavError(f"need eps_frames > 0, demo_episodes >= 0 and demo_pretrain_updates >= 0, got "
+                             f"{self.eps_frames}, {self.demo_episodes}, {self.demo_pretrain_updates}")
+        if self.demo_episodes and self.prioritized:
+            raise MjnavError("demonstrations (demo_episodes > 0) draw uniform mini-batches; drop prioritized")
+        if self.curriculum and not (self.tier == "all" or self.tier.startswith("all-")):
+            raise MjnavError(f"curriculum needs a tier mixture (all, all-v1, all-v2), got tier {self.tier!r}")
+        if not 0 < self.curriculum_threshold <= 1:
+            raise MjnavError(f"curriculum_threshold must be in (0, 1], got {self.curriculum_threshold!r}")
+        for name in ("dueling", "progress_term", "curriculum"):
             if not isinstance(getattr(self, name), bool):
                 raise MjnavError(f"{name} must be true or false, got {getattr(self, name)!r}")
         if self.tier not in TRAIN_TIERS:
@@ -309,12 +325,21 @@ def validation_tiers(cfg: DQNConfig) -> list[str]:
     return tier_names(None if version == LATEST_VERSION else version)
 
 
-def world_tiers(cfg: DQNConfig) -> list[str]:
-    """The tier of each of the ``cfg.num_envs`` training worlds (``all``: tier i mod 3)."""
+def world_tiers(cfg: DQNConfig, stage: "int | None" = None) -> list[str]:
+    """The tier of each of the ``cfg.num_envs`` training worlds (``all``: tier i mod 3).
+    Under a curriculum, stage k (0, 1, 2) trains on the first k + 1 tiers of the
+    mixture (low; low and medium; all three), world i on tier i mod (k + 1)."""
     if cfg.tier == "all" or cfg.tier.startswith("all-"):
         names = expand_tiers(cfg.tier)
+        if cfg.curriculum and stage is not None:
+            names = names[:min(stage, len(names) - 1) + 1]
         return [names[i % len(names)] for i in range(cfg.num_envs)]
     return [cfg.tier] * cfg.num_envs
+
+
+def curriculum_stages(cfg: DQNConfig) -> int:
+    """How many curriculum stages a run has (1 without a curriculum)."""
+    return len(expand_tiers(cfg.tier)) if cfg.curriculum else 1
 
 
 def config_field_docs() -> dict[str, str]:

@@ -62,14 +62,16 @@ def env_blocks(cfg: DQNConfig) -> tuple[str, ...]:
     return check_perception((*cfg.observations, *extra))
 
 
-def make_training_env(tiers: tuple[str, ...], seed: int, cfg: DQNConfig) -> EnvBase:
+def make_training_env(tiers: tuple[str, ...], seed: int, cfg: DQNConfig, extra_blocks=(), **env_kwargs) -> EnvBase:
     """The training env: one world per entry of ``tiers`` (world streams seeded by
     ``seed``) with the blocks of :func:`env_blocks`, under TorchRL transforms: the
     training reward (:class:`~mjnav.training.dqn.shaping.TrainingReward`) when
     ``cfg`` asks for one, ``CatTensors`` of the declared blocks, and ``CatFrames``
-    when ``cfg.frame_stack > 1``."""
+    when ``cfg.frame_stack > 1``. ``extra_blocks`` are computed too (the demonstrations'
+    planner reads ``pose`` and ``goal``); ``env_kwargs`` go to ``make_env`` (``world_seeds``)."""
     tier = tiers[0] if len(set(tiers)) == 1 else tiers
-    env = make_torchrl_env(tier, seed=seed, num_envs=len(tiers), max_steps=cfg.max_steps, perception=env_blocks(cfg))
+    env = make_torchrl_env(tier, seed=seed, num_envs=len(tiers), max_steps=cfg.max_steps,
+                           perception=check_perception((*env_blocks(cfg), *extra_blocks)), **env_kwargs)
     transforms = []
     if reward_options_active(cfg):
         transforms.append(TrainingReward.from_config(cfg, env.tier_spec.lidar.max_range))
@@ -91,16 +93,16 @@ def make_actor_training_env(tiers: tuple[str, ...], seed: int, cfg: DQNConfig) -
     return make_training_env(tiers, seed, cfg)
 
 
-def make_env_factory(cfg: DQNConfig, seed: int) -> Callable[[], EnvBase]:
+def make_env_factory(cfg: DQNConfig, seed: int, stage: int = 0) -> Callable[[], EnvBase]:
     """A picklable factory of the training env: ``cfg.num_envs`` worlds of ``cfg.tier``
     (``all``: a mixture, see ``config.world_tiers``) in one TorchRL env whose world
     streams are seeded by ``seed``."""
-    return functools.partial(make_training_env, tuple(world_tiers(cfg)), seed, cfg)
+    return functools.partial(make_training_env, tuple(world_tiers(cfg, stage)), seed, cfg)
 
 
-def make_env(cfg: DQNConfig) -> EnvBase:
-    """The training env of a synchronous run, seeded by ``cfg.seed``."""
-    return make_env_factory(cfg, cfg.seed)()
+def make_env(cfg: DQNConfig, stage: int = 0) -> EnvBase:
+    """The training env of a synchronous run (at curriculum ``stage``), seeded by ``cfg.seed``."""
+    return make_env_factory(cfg, cfg.seed, stage)()
 
 
 def collector_world_seed(cfg: DQNConfig, frames: int) -> int:
@@ -119,12 +121,12 @@ def ray_world_seed(cfg: DQNConfig, frames: int, index: int) -> int:
     return int(np.random.SeedSequence([cfg.seed, frames, index]).generate_state(1)[0])
 
 
-def make_ray_env_factories(cfg: DQNConfig, frames: int = 0) -> list[Callable[[], EnvBase]]:
+def make_ray_env_factories(cfg: DQNConfig, frames: int = 0, stage: int = 0) -> list[Callable[[], EnvBase]]:
     """One picklable env factory per Ray collector: collector k steps worlds
     ``k*m .. k*m+m-1`` of the run's ``cfg.num_envs`` (``m = num_envs / collectors``,
     their tiers from ``config.world_tiers``); ``ray_world_seed(cfg, frames, k)`` seeds
     its worlds' streams and its actor's torch (:func:`make_actor_training_env`)."""
-    tiers, m = world_tiers(cfg), cfg.num_envs // cfg.collectors
+    tiers, m = world_tiers(cfg, stage), cfg.num_envs // cfg.collectors
     return [functools.partial(make_actor_training_env, tuple(tiers[k * m:(k + 1) * m]),
                               ray_world_seed(cfg, frames, k), cfg)
             for k in range(cfg.collectors)]
@@ -175,7 +177,7 @@ def make_timed_policy(actor: QValueActor, exploration: EGreedyModule) -> TensorD
     return TimedPolicy(actor, exploration)
 
 
-def make_collector(cfg: DQNConfig, parts: "DQNParts", frames: int = 0):
+def make_collector(cfg: DQNConfig, parts: "DQNParts", frames: int = 0, stage: int = 0):
     """An endless collector of ``cfg.frames_per_batch`` frames per batch, exploring.
 
     ``sync``: a ``Collector`` over the run's env in this process. ``async``: an
@@ -189,13 +191,13 @@ def make_collector(cfg: DQNConfig, parts: "DQNParts", frames: int = 0):
                          exploration_type=ExplorationType.RANDOM, auto_register_policy_transforms=False)
     policy = TensorDictSequential(parts.actor, parts.exploration)
     if cfg.collector == "ray":
-        return make_ray_collector(cfg, policy, frames)
-    return AsyncCollector(make_env_factory(cfg, collector_world_seed(cfg, frames)), policy,
+        return make_ray_collector(cfg, policy, frames, stage)
+    return AsyncCollector(make_env_factory(cfg, collector_world_seed(cfg, frames), stage), policy,
                           frames_per_batch=cfg.frames_per_batch, total_frames=-1,
                           exploration_type=ExplorationType.RANDOM, num_sub_threads=1)
 
 
-def make_ray_collector(cfg: DQNConfig, policy: TensorDictSequential, frames: int = 0):
+def make_ray_collector(cfg: DQNConfig, policy: TensorDictSequential, frames: int = 0, stage: int = 0):
     """TorchRL's ``RayCollector`` over ``cfg.collectors`` Ray actors (one CPU each), each
     a ``Collector`` over its share of the worlds (:func:`make_ray_env_factories`),
     synchronous: every batch stacks one sub-batch per actor, so that it has the
@@ -262,7 +264,7 @@ def make_ray_collector(cfg: DQNConfig, policy: TensorDictSequential, frames: int
     try:
         collector = MjnavRayCollector(
             # total_frames: RayCollector stops at once on -1 (the endless value of the other collectors).
-            make_ray_env_factories(cfg, frames), policy, frames_per_batch=cfg.frames_per_batch,
+            make_ray_env_factories(cfg, frames, stage), policy, frames_per_batch=cfg.frames_per_batch,
             total_frames=math.inf, exploration_type=ExplorationType.RANDOM, sync=True,
             remote_configs={"num_cpus": 1}, collector_kwargs={"auto_register_policy_transforms": False})
         collector.owns_ray = started
@@ -364,11 +366,12 @@ class DQNParts:
     preprocessing: ReplayPreprocessing
 
 
-def make_parts(cfg: DQNConfig) -> DQNParts:
+def make_parts(cfg: DQNConfig, stage: int = 0) -> DQNParts:
     """Seed torch with ``cfg.seed``, then build every part in a fixed order (the
-    order fixes which random numbers initialise the Q-network)."""
+    order fixes which random numbers initialise the Q-network); a synchronous run's
+    env is that of curriculum ``stage``."""
     torch.manual_seed(cfg.seed)
-    env = make_env(cfg) if cfg.collector == "sync" else None
+    env = make_env(cfg, stage) if cfg.collector == "sync" else None
     actor = make_actor(make_q_network(cfg.hidden, cfg.frame_stack, cfg.observations, cfg.dueling), cfg.observations)
     exploration = make_exploration(cfg)
     policy = make_timed_policy(actor, exploration)
@@ -376,6 +379,7 @@ def make_parts(cfg: DQNConfig) -> DQNParts:
     optimizer = make_optimizer(cfg, loss)
     buffer = make_replay_buffer(cfg)
     learner = Learner(loss, target_updater, optimizer, buffer, cfg.batch_size, compile=cfg.compile,
-                      grad_clip=cfg.grad_clip, prioritized=cfg.prioritized)
+                      grad_clip=cfg.grad_clip, prioritized=cfg.prioritized, demo_fraction=cfg.demo_fraction,
+                      margin=cfg.margin, margin_weight=cfg.margin_weight)
     return DQNParts(env, actor, exploration, policy, loss, target_updater, optimizer, buffer, learner,
                     ReplayPreprocessing(cfg))

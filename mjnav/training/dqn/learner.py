@@ -57,8 +57,12 @@ class Learner:
 
     def __init__(self, loss: DQNLoss, target_updater: TargetNetUpdater, optimizer: torch.optim.Optimizer,
                  buffer: TensorDictReplayBuffer, batch_size: int, compile: bool, grad_clip: float = 0.0,
-                 prioritized: bool = False):
+                 prioritized: bool = False, demo_fraction: float = 0.25, margin: float = 0.8,
+                 margin_weight: float = 1.0):
         self.loss = loss
+        self.demos = None
+        """Storage of demonstration transitions (DQfD), set by :meth:`set_demonstrations`."""
+        self.demo_fraction, self.margin, self.margin_weight = demo_fraction, margin, margin_weight
         self.target_updater = target_updater
         self.optimizer = optimizer
         self.buffer = buffer
@@ -78,31 +82,50 @@ class Learner:
             self._loss_value = self._eager_loss_value
             self._optimizer_step = self.optimizer.step
 
+    def set_demonstrations(self, storage) -> None:
+        """Draw ``demo_fraction`` of every mini-batch from ``storage`` (demonstrations, DQfD)
+        and add the large-margin loss on those samples."""
+        self.demos = storage
+
     def _eager_loss_value(self, batch: TensorDictBase) -> tuple[torch.Tensor, torch.Tensor]:
         loss = self.loss(batch)["loss"]
+        if self.demos is not None:
+            loss = loss + self.margin_weight * large_margin_loss(self.loss, batch, self.margin)
         # DQNLoss writes each sample's squared TD error into the batch (the priority
         # key); returned, so that a compiled call hands it back too.
         return loss, batch.get(self.loss.tensor_keys.priority)
 
-    def sample(self) -> TensorDictBase:
+    def sample(self, demos_only: bool = False) -> TensorDictBase:
         """A mini-batch of ``batch_size`` transitions: uniform with replacement, or
-        from the prioritised sampler (with ``index`` and ``priority_weight``)."""
+        from the prioritised sampler (with ``index`` and ``priority_weight``). With
+        demonstrations, ``demo_fraction`` of it (all of it when ``demos_only``, as in
+        DQfD's pre-training) comes from them, uniformly, marked by a ``demo`` flag."""
         if self.prioritized:
             return self.buffer.sample(self.batch_size)
         storage = self.buffer.storage
-        return storage[torch.randint(len(storage), (self.batch_size,))]
+        if self.demos is None:
+            return storage[torch.randint(len(storage), (self.batch_size,))]
+        n_demo = self.batch_size if demos_only else max(1, int(round(self.demo_fraction * self.batch_size)))
+        parts = []
+        if n_demo < self.batch_size:
+            parts.append(storage[torch.randint(len(storage), (self.batch_size - n_demo,))])
+        parts.append(self.demos[torch.randint(len(self.demos), (n_demo,))])
+        batch = torch.cat([part.exclude("index") for part in parts])  # the buffer's writer adds "index"
+        batch.set("demo", torch.arange(self.batch_size) >= self.batch_size - n_demo)
+        return batch
 
-    def update(self) -> torch.Tensor:
-        """One update on a fresh mini-batch; returns the loss (detached)."""
+    def update(self, demos_only: bool = False) -> torch.Tensor:
+        """One update on a fresh mini-batch (of demonstrations alone when ``demos_only``);
+        returns the loss (detached)."""
         if self._warm:
-            return self._update()
+            return self._update(demos_only)
         with _no_internal_deprecations():  # the first call compiles
-            loss = self._update()
+            loss = self._update(demos_only)
         self._warm = True
         return loss
 
-    def _update(self) -> torch.Tensor:
-        batch = self.sample()
+    def _update(self, demos_only: bool = False) -> torch.Tensor:
+        batch = self.sample(demos_only)
         loss, td_error = self._loss_value(batch)
         self.optimizer.zero_grad(set_to_none=True)
         loss.backward()
@@ -114,3 +137,19 @@ class Learner:
             batch.set(self.loss.tensor_keys.priority, td_error)
             self.buffer.update_tensordict_priority(batch)
         return loss.detach()
+
+
+def large_margin_loss(loss: DQNLoss, batch: TensorDictBase, margin: float) -> torch.Tensor:
+    """DQfD's supervised loss (Hester et al. 2018, Eq. 2) averaged over the batch's
+    ``demo`` samples: ``max_a [Q(s, a) + l(a_E, a)] - Q(s, a_E)`` with ``l = margin`` for
+    every action but the demonstrated ``a_E`` (0 for it), from the online network.
+    It is zero when the demonstrated action's value leads every other by the margin."""
+    td = batch.select(*loss.value_network.in_keys).clone(False)
+    with loss.value_network_params.to_module(loss.value_network, preserve_module_state=False):
+        loss.value_network(td)
+    q = td.get(loss.tensor_keys.action_value)
+    action = batch.get(loss.tensor_keys.action).reshape(-1, 1)
+    margins = torch.full_like(q, float(margin)).scatter(-1, action, 0.0)
+    per_sample = (q + margins).max(dim=-1).values - q.gather(-1, action).squeeze(-1)
+    demo = batch.get("demo").to(q.dtype)
+    return (per_sample * demo).sum() / demo.sum().clamp(min=1.0)

@@ -30,8 +30,10 @@ from mjnav.training.dqn.bookkeeping import EpisodeCounter
 from mjnav.training.dqn.checkpoint import (Progress, open_run, policy_weights, restore_trainer_state, save_atomic,
                                            trainer_state)
 from mjnav.training.dqn.config import DQNConfig, epsilon_after, validation_tiers, world_tiers
+from mjnav.training.dqn.curriculum import next_stage
 from mjnav.training.dqn.curves import plot_curve
-from mjnav.training.dqn.factories import DQNParts, make_collector, make_parts
+from mjnav.training.dqn.demos import demo_storage, load_or_collect
+from mjnav.training.dqn.factories import DQNParts, make_collector, make_env, make_parts
 from mjnav.training.dqn.logs import make_logger, truncate_scalar_logs
 from mjnav.training.dqn.validation import Validator
 from mjnav.training.stopping import StopOnCtrlC, sigint_ignored
@@ -61,7 +63,7 @@ def train(cfg: DQNConfig | None = None, out_dir: "str | Path | None" = None, res
     torch.set_num_threads(1)  # the machine is small and shared; one thread is fastest here
     (run_dir / "checkpoint").mkdir(parents=True, exist_ok=True)
     _write_json(run_dir / "config.json", cfg.to_dict())
-    parts = make_parts(cfg)
+    parts = make_parts(cfg, stage=int(ckpt["counters"].get("stage", 0)) if ckpt is not None else 0)
     state = Progress()
     torch_rng = None
     if ckpt is not None:
@@ -69,21 +71,36 @@ def train(cfg: DQNConfig | None = None, out_dir: "str | Path | None" = None, res
         torch_rng = ckpt["torch_rng"]
         truncate_scalar_logs(run_dir / "log", state.episodes)
         del ckpt  # the replay buffer's copy is large
+    if cfg.demo_episodes > 0:
+        demos, demo_summary = load_or_collect(cfg, parts.preprocessing, run_dir, progress)
+        parts.learner.set_demonstrations(demo_storage(demos))
+        if state.updates == 0 and cfg.demo_pretrain_updates:
+            # DQfD's pre-training: the demonstrations alone, before any collected frame.
+            for _ in tqdm(range(cfg.demo_pretrain_updates), disable=not progress, unit="upd", desc="pre-training",
+                          dynamic_ncols=True):
+                last = float(parts.learner.update(demos_only=True))
+                if not math.isfinite(last):
+                    raise diverged(f"the loss is {last} in pre-training on the demonstrations")
+            state.updates += cfg.demo_pretrain_updates
+        if progress:
+            print(f"dqn: {demo_summary['episodes']} A* demonstrations, {demo_summary['frames']} transitions, "
+                  f"{demo_summary['successes']} successes")
     logger = make_logger(cfg.logger, run_dir / "log")
     validator = Validator(validation_tiers(cfg), cfg.eval_episodes, cfg.observations) if cfg.eval_episodes > 0 else None
     # An async or Ray collector copies the policy when it is built, and acts with that
     # copy until the first weight push: give it the epsilon the run has reached.
     parts.exploration.eps.fill_(epsilon_after(state.episodes, cfg, state.frames))
     with sigint_ignored():  # its worker processes leave Ctrl-C to this loop
-        collector = make_collector(cfg, parts, frames=state.frames)
+        collector = make_collector(cfg, parts, frames=state.frames, stage=state.stage)
     if torch_rng is not None:
         # Building a collector draws random numbers (a probe of the policy), as it did
         # at the start of the run: restore the stream as the checkpoint left it.
         torch.set_rng_state(torch_rng)
     timing = {"collect": 0.0, "learner": 0.0, "weight_push": 0.0, "validation": 0.0, "other": 0.0}
-    counter = EpisodeCounter(cfg, [get_tier(tier) for tier in world_tiers(cfg)])
+    counter = EpisodeCounter(cfg, [get_tier(tier) for tier in world_tiers(cfg, state.stage)])
     start_frames, wall_base = state.frames, state.wall_s
     sim_start = parts.env.sim_seconds if parts.env is not None else None  # the collector's constructor reset the worlds
+    sim_base = 0.0  # sim seconds of envs replaced by a curriculum stage
     wall_start = time.perf_counter()
     bar = tqdm(total=cfg.episodes, initial=min(state.episodes, cfg.episodes), disable=not progress,
                unit="ep", dynamic_ncols=True, desc=f"dqn {cfg.tier}")
@@ -126,6 +143,21 @@ def train(cfg: DQNConfig | None = None, out_dir: "str | Path | None" = None, res
                     t0 = time.perf_counter()
                     _validate(validator, cfg, parts, state, logger, run_dir, postfix)
                     timing["validation"] += time.perf_counter() - t0
+                    stage = next_stage(cfg, state.stage, state.history["validation"][-1]["tiers"])
+                    if stage != state.stage and not done_training:
+                        # The next curriculum stage: a collector on its worlds.
+                        state.stage = stage
+                        logger.log_scalar("curriculum_stage", stage, step=state.episodes)
+                        collector.shutdown()
+                        if parts.env is not None:
+                            sim_base += parts.env.sim_seconds - sim_start
+                            parts.env.close()
+                            parts.env = make_env(cfg, stage)
+                            sim_start = parts.env.sim_seconds
+                        with sigint_ignored():
+                            collector = make_collector(cfg, parts, frames=state.frames, stage=stage)
+                        iterator = iter(collector)
+                        counter = EpisodeCounter(cfg, [get_tier(tier) for tier in world_tiers(cfg, stage)])
                 stop = ((stop_after_frames is not None and state.frames - start_frames >= stop_after_frames)
                         or (time_limit_s is not None and time.perf_counter() - wall_start >= time_limit_s)
                         or ctrl_c.requested)
@@ -152,7 +184,8 @@ def train(cfg: DQNConfig | None = None, out_dir: "str | Path | None" = None, res
         "wall_s_total": wall_base + wall,
         "collector": cfg.collector, "timing_s": timing,
         # Only a synchronous run steps its worlds (and its policy) in this process.
-        "env_sim_s": parts.env.sim_seconds - sim_start if parts.env is not None else None,
+        "env_sim_s": sim_base + parts.env.sim_seconds - sim_start if parts.env is not None else None,
+        "curriculum_stage": state.stage,
         "policy_s": type(parts.policy).seconds if parts.env is not None else None,
         "best_mean_val_spl": state.best_spl if math.isfinite(state.best_spl) else None,
         "final_return_mean100": float(np.mean(returns[-100:])) if returns else None,

@@ -31,16 +31,19 @@ def machine_description() -> str:
             f"Python {platform.python_version()}, torch {torch.__version__}")
 
 
-def publish_weights(run_dir: "str | Path", command: str, note: str = "", dest_dir: "str | Path" = WEIGHTS_DIR) -> Path:
-    """Write ``dest_dir/dqn_<tier>.pt`` from the run's ``best.pt`` and ``dest_dir/dqn.json``
-    with its provenance; one policy, trained on the run's tier, serves every tier.
-    Returns the path of ``dqn.json``."""
+def publish_weights(run_dir: "str | Path", command: str, note: str = "", dest_dir: "str | Path" = WEIGHTS_DIR,
+                    row: str = "dqn") -> Path:
+    """Write ``dest_dir/<row>_<tier>.pt`` from the run's ``best.pt`` and the manifest of the
+    bench row ``row`` (``dqn`` or ``dqn-paper``) for the run's tier version, with its
+    provenance; one policy, trained on the run's tier, serves every tier of that version.
+    Returns the manifest's path."""
     run_dir, dest_dir = Path(run_dir), Path(dest_dir)
+    version_manifest = weights_manifest("v1", row)  # checks the row before anything is written
     last = load_checkpoint(run_dir / "checkpoint" / "last.pt")
     best = load_checkpoint(run_dir / "checkpoint" / "best.pt", expected_format=WEIGHTS_FORMAT)
     cfg = DQNConfig.from_dict(last["config"])
     counters = last["counters"]
-    name = f"dqn_{cfg.tier}.pt"
+    name = f"{version_manifest.stem}_{cfg.tier}.pt"
     save_atomic({**best, "seed": cfg.seed}, dest_dir / name)
     summary_path = run_dir / "summary.json"
     summary = json.loads(summary_path.read_text()) if summary_path.is_file() else {}
@@ -60,9 +63,10 @@ def publish_weights(run_dir: "str | Path", command: str, note: str = "", dest_di
         "validation_of_shipped": best.get("validation"),
         "final_mean_return_100": float(np.mean(returns[-100:])) if returns else None,
         "validation_history": last["history"]["validation"],
+        "row": row,
         "tiers": {tier: name for tier in TIERS},
         "note": note,
     }
     version = resolve_tier(world_tiers(cfg)[0]).version
-    return write_bytes_atomic(dest_dir / weights_manifest(version).name,
+    return write_bytes_atomic(dest_dir / weights_manifest(version, row).name,
                               (json.dumps(record, indent=2) + "\n").encode())
