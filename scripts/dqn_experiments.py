@@ -48,6 +48,14 @@ PIECES = {
     "planner": ["--preset", "planner", "--tier", "all-v1", "--checkpoint-every", "250"],
     "v2planner": ["--preset", "planner", "--tier", "all-v2", "--checkpoint-every", "250", "--observations", "proprio", "elevation", "scan_pooled",
                   "prev_action", "subgoal"],
+    "planner-demo": ["--preset", "planner", "--tier", "all-v1", "--checkpoint-every", "250", "--demo-episodes", "200",
+                     "--demo-pretrain-updates", "5000"],
+    "v2planner-demo": ["--preset", "planner", "--tier", "all-v2", "--checkpoint-every", "250", "--observations",
+                       "proprio", "elevation", "scan_pooled", "prev_action", "subgoal", "--demo-episodes", "200",
+                       "--demo-pretrain-updates", "5000"],
+    "planner-dueling": ["--preset", "planner", "--tier", "all-v1", "--checkpoint-every", "250", "--dueling", "true"],
+    "planner-curriculum": ["--preset", "planner", "--tier", "all-v1", "--checkpoint-every", "250", "--curriculum",
+                           "true"],
     "combo": ["--double-dqn", "true", "--loss-function", "smooth_l1", "--grad-clip", "10", "--n-steps", "3",
               "--reward-scale", "0.01", "--frame-stack", "4"],
 }
@@ -109,7 +117,7 @@ def table(root: Path, names: list[str], upto: "int | None" = None) -> str:
         if not checks:
             continue
         best = max(checks, key=lambda v: _mean_spl(v["tiers"]))
-        val = best["tiers"]
+        val = {t.split("-")[0]: v for t, v in best["tiers"].items()}  # low-v1 -> low
         cells = [f"{100 * val[t][0]:.0f} / {val[t][1]:.2f}" for t in ("low", "medium", "high")]
         steady = sum(_mean_spl(v["tiers"]) for v in checks) / len(checks)
         family = name.rpartition("-s")[0]

@@ -27,7 +27,7 @@ def _chassis_z(env) -> float:
 
 # ---- the option check ------------------------------------------------------------
 def test_check_perception_canonical_and_errors():
-    assert PERCEPTION_OPTIONS == BOTH
+    assert PERCEPTION_OPTIONS[:2] == BOTH  # then issue 21's blocks (tests/test_observations.py)
     assert check_perception(None) == check_perception(()) == ()
     assert check_perception("elevation") == ("elevation",)
     assert check_perception(["elevation", "proprio", "elevation"]) == BOTH

@@ -29,7 +29,9 @@ from tqdm import tqdm
 from mjnav.agents.astar import AStarAgent
 from mjnav.errors import MjnavError
 from mjnav.seeds import TRAIN_SEED_LIMIT
+from mjnav.training.dqn.checkpoint import save_atomic
 from mjnav.training.dqn.config import DQNConfig, world_tiers
+from mjnav.training.dqn.factories import make_training_env
 
 DEMOS_FORMAT = "mjnav-dqn-demos-v1"
 """``format`` of a run's ``demos.pt``."""
@@ -60,8 +62,6 @@ def demo_world_seeds(cfg: DQNConfig) -> list[int]:
 
 def collect_demonstrations(cfg: DQNConfig, preprocessing, progress: bool = False) -> tuple[TensorDict, dict]:
     """(flat replay transitions of the A* episodes, a summary: episodes, frames, successes)."""
-    from mjnav.training.dqn.factories import make_training_env  # factories imports this module's users
-
     seeds = demo_world_seeds(cfg)
     tiers = world_tiers(cfg)
     episode_tiers = [tiers[k % len(tiers)] for k in range(len(seeds))]
@@ -106,8 +106,6 @@ def demo_storage(data: TensorDict) -> LazyTensorStorage:
 
 def load_or_collect(cfg: DQNConfig, preprocessing, run_dir: Path, progress: bool = False):
     """The run's demonstrations: read from ``run_dir/demos.pt``, or collected and written there."""
-    from mjnav.training.dqn.checkpoint import save_atomic
-
     path = Path(run_dir) / "demos.pt"
     if path.is_file():
         try:
