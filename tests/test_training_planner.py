@@ -192,3 +192,18 @@ def test_curriculum_moves_on_and_resumes_at_its_stage(tmp_path, monkeypatch):
     assert ckpt["counters"]["stage"] == 1
     loop.train(resume=run, episodes=8, progress=False)  # moves on at the check of episode 6
     assert torch.load(run / "checkpoint" / "last.pt", weights_only=False)["counters"]["stage"] == 2
+
+
+def test_progress_shaping_pays_geodesic_progress_and_nothing_for_standing_still():
+    t = TrainingReward(gamma=0.99, shaping_scale=10.0, shaping="progress")
+    out = t.shaped(_col(-0.5, -0.5, -120.0), _col(10.0, 10.0, 4.0), _col(9.9, 10.0, 3.9),
+                   _col(False, False, True, dtype=torch.bool), _col(0, 0, 0), torch.ones(3, 8),
+                   _col(False, False, False, dtype=torch.bool))
+    assert out[:, 0].tolist() == pytest.approx([-0.5 + 1.0, -0.5, -120.0 + 1.0], abs=1e-4)
+    # Ng's form pays a standing robot (1 - gamma) * scale * geodesic per step: why it is not the preset's.
+    ng = TrainingReward(gamma=0.99, shaping_scale=10.0)
+    still = ng.shaped(_col(0.0), _col(10.0), _col(10.0), _col(False, dtype=torch.bool), _col(0), torch.ones(1, 8),
+                      _col(False, dtype=torch.bool))
+    assert still.item() == pytest.approx(0.01 * 10.0 * 10.0)
+    with pytest.raises(MjnavError, match="shaping must be one of"):
+        DQNConfig(shaping="habitat").validate()

@@ -27,7 +27,7 @@ def add_parser(subparsers) -> None:
     p = subparsers.add_parser(
         "bench", help="evaluate agents on the held-out episodes (the paper's Table 2)",
         description="Evaluate agents on a tier's versioned held-out episode set and print a table like "
-                    "the paper's Table 2. Agents: astar, qlearning, reactive, dqn, astar-oracle (privileged: "
+                    "the paper's Table 2. Agents: astar, qlearning, reactive, dqn-paper, dqn, astar-oracle (privileged: "
                     "it sees the movers' future positions, a ceiling for context), dqn@WEIGHTS.pt (e.g. a "
                     "training run's checkpoint/best.pt), or a plug-in 'package.module:factory'.")
     p.add_argument("--tier", default="high", help=f"{TIER_HELP} (default: high, the newest version)")

@@ -104,6 +104,10 @@ class DQNConfig:
     shaping_scale: float = 0.0
     """Training-only potential-based shaping (Ng et al. 1999): gamma Phi(s') - Phi(s) with Phi = -this x the
     geodesic distance to the goal (m) over the static map, Phi = 0 at a terminal state; 0 = off (not in Table 1)."""
+    shaping: str = "ng"
+    """Form of the shaping: ng (gamma Phi(s') - Phi(s), Phi = 0 at a terminal state; policy-invariant) or
+    progress (Phi(s') - Phi(s) at every step: the geodesic distance gained, Habitat's PointNav reward)
+    (not in Table 1)."""
     progress_term: bool = True
     """Keep the task's +2 progress term in the training reward (false: it is taken out; training only;
     not in Table 1)."""
@@ -204,6 +208,8 @@ class DQNConfig:
             if not isinstance(getattr(self, name), bool):
                 raise MjnavError(f"{name} must be true or false, got {getattr(self, name)!r}")
         self.observations = check_perception(self.observations)
+        if self.shaping not in ("ng", "progress"):
+            raise MjnavError(f"shaping must be one of ng, progress, got {self.shaping!r}")
         if self.eps_schedule not in EPS_SCHEDULES:
             raise MjnavError(f"eps_schedule must be one of {', '.join(EPS_SCHEDULES)}, got {self.eps_schedule!r}")
         for name in ("shaping_scale", "near_obstacle_penalty", "near_obstacle_distance", "stuck_penalty",
@@ -297,10 +303,13 @@ PRESETS: dict[str, dict] = {
     "best": {"frame_stack": 4, "target_update": "soft", "tau": 0.005},
     # Issue 21's starting point: the best preset with the planner's knowledge (a sub-goal on
     # the static map's shortest path), a pooled scan and the previous action, a long horizon,
-    # a lower learning rate (both leads of the last round), potential-based shaping on the
-    # geodesic distance, a linear epsilon over frames.
+    # a lower learning rate (both leads of the last round), shaping on the geodesic distance,
+    # a linear epsilon over frames.
+    # Shaping: the geodesic progress (10 per metre gained), with the task's +2 straight-line
+    # progress term taken out; Ng's form made the greedy policy stop (shaping.py).
     "planner": {"frame_stack": 4, "target_update": "soft", "tau": 0.005, "gamma": 0.99, "lr": 3e-4,
-                "observations": ("subgoal", "scan_pooled", "prev_action"), "shaping_scale": 5.0,
+                "observations": ("subgoal", "scan_pooled", "prev_action"), "shaping_scale": 10.0,
+                "shaping": "progress", "progress_term": False,
                 "eps_schedule": "linear", "eps_frames": 300_000, "buffer_size": 200_000},
 }
 """Named starting points of ``mjnav train --preset``: DQNConfig fields that differ

@@ -5,11 +5,21 @@ reward an agent was trained on. The transform keeps the task's reward under
 ``task_reward`` (the training log's returns are the task's) and writes into
 ``reward`` the task's reward plus, each optional (``DQNConfig``):
 
-* potential-based shaping (Ng, Harada and Russell 1999): ``gamma * Phi(s') - Phi(s)``
-  with ``Phi(s) = -shaping_scale * geodesic(s)``, the geodesic distance (m, cost-weighted
-  on v2) from the robot to the goal over the static map A* plans on, and
-  ``Phi = 0`` at a terminal state, so that the optimal policies are those of the task's
-  reward (the ``geodesic`` block of ``mjnav.tasks.perception`` supplies it);
+* shaping on the geodesic distance (m, cost-weighted on v2) from the robot to the goal
+  over the static map A* plans on (the ``geodesic`` block of ``mjnav.tasks.perception``
+  supplies it), with ``Phi(s) = -shaping_scale * geodesic(s)``, in one of two forms:
+
+  - ``shaping="ng"``: potential-based shaping (Ng, Harada and Russell 1999),
+    ``gamma * Phi(s') - Phi(s)`` with ``Phi = 0`` at a terminal state, so that the
+    optimal policies are those of the task's reward. With gamma < 1 and a potential
+    that is negative away from the goal, standing still earns ``(1 - gamma) *
+    shaping_scale * geodesic`` per step: measured on issue 21's first runs, the greedy
+    policy learned to stop where it stood (every validation episode a timeout);
+  - ``shaping="progress"``: ``Phi(s') - Phi(s) = shaping_scale * (geodesic(s) -
+    geodesic(s'))`` at every step, terminal ones included: the reduction of the geodesic
+    distance, the reward of Habitat's PointNav. Standing still earns nothing; it is not
+    exactly policy-invariant (the shaping of an episode sums to ``shaping_scale`` times
+    its net geodesic progress, discounted);
 * minus the task's progress term (``progress_term=False``), which is not potential-based;
 * a penalty at every step whose nearest LiDAR sector reads under a distance;
 * a penalty when an episode ends stuck.
@@ -24,6 +34,8 @@ from torchrl.envs import Transform
 
 from mjnav.tasks.spaces import STATE_SECTORS
 
+SHAPINGS = ("ng", "progress")
+"""``DQNConfig.shaping`` values (see the module docstring)."""
 TASK_REWARD_KEY = "task_reward"
 """Where the transform keeps the task's own reward."""
 
@@ -39,9 +51,12 @@ class TrainingReward(Transform):
 
     def __init__(self, gamma: float, shaping_scale: float = 0.0, progress_term: bool = True,
                  near_obstacle_penalty: float = 0.0, near_obstacle_distance: float = 0.5,
-                 stuck_penalty: float = 0.0, max_range: float = 6.0):
+                 stuck_penalty: float = 0.0, max_range: float = 6.0, shaping: str = "ng"):
         super().__init__(in_keys=["reward"], out_keys=["reward"])
+        if shaping not in SHAPINGS:
+            raise ValueError(f"shaping must be one of {SHAPINGS}, got {shaping!r}")
         self.gamma, self.shaping_scale, self.progress_term = float(gamma), float(shaping_scale), bool(progress_term)
+        self.shaping = shaping
         self.near_obstacle_penalty = float(near_obstacle_penalty)
         self.near_fraction = float(near_obstacle_distance) / float(max_range)
         self.stuck_penalty = float(stuck_penalty)
@@ -50,12 +65,14 @@ class TrainingReward(Transform):
     def from_config(cls, cfg, max_range: float) -> "TrainingReward":
         """The transform of a DQNConfig."""
         return cls(cfg.gamma, cfg.shaping_scale, cfg.progress_term, cfg.near_obstacle_penalty,
-                   cfg.near_obstacle_distance, cfg.stuck_penalty, max_range)
+                   cfg.near_obstacle_distance, cfg.stuck_penalty, max_range, cfg.shaping)
 
     def shaped(self, reward, geodesic, next_geodesic, terminated, progress, next_sectors, stuck):
         """The training reward from the step's tensors (each (..., 1) but the sectors (..., 8))."""
         out = reward.clone()
-        if self.shaping_scale > 0:
+        if self.shaping_scale > 0 and self.shaping == "progress":
+            out = out + self.shaping_scale * (geodesic - next_geodesic)
+        elif self.shaping_scale > 0:
             potential = -self.shaping_scale * geodesic
             next_potential = torch.where(terminated, torch.zeros_like(next_geodesic),
                                          -self.shaping_scale * next_geodesic)

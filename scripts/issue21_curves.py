@@ -1,0 +1,99 @@
+"""Issue 21's learning curves: greedy validation SR and SPL per tier against training
+frames for a set of DQN runs, beside A*'s score on the same validation episodes.
+
+    python scripts/issue21_curves.py reference --version v1     # A* on the validation sets, once
+    python scripts/issue21_curves.py plot --runs planner-s0,planner-demo-s0 --version v1 --out results/issue21/curves-v1.png
+
+The reference is written to ``results/issue21/astar_validation_<version>.json``. The
+held-out sets play no part here: these are the validation checks that pick ``best.pt``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+from pathlib import Path
+
+import torch
+
+RESULTS = Path("results/issue21")
+
+
+def reference(version: str, episodes: int = 50) -> Path:
+    """A*'s validation SR and SPL per tier (the first ``episodes`` of each validation set)."""
+    from mjnav.agents.astar import make_policy
+    from mjnav.sim.tiers import tier_names
+    from mjnav.training.dqn.validation import Validator
+
+    tiers = tier_names(None if version == "v2" else version)
+    results = Validator(tiers, episodes).run(make_policy())
+    out = RESULTS / f"astar_validation_{version}.json"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps({"agent": "astar", "episodes_per_tier": episodes, "split": "validation",
+                               "tiers": {t.split("-")[0]: {"success_rate": sr, "spl": spl}
+                                         for t, (sr, spl) in results.items()}}, indent=2) + "\n")
+    return out
+
+
+def _checks(run: Path) -> list[tuple[int, dict]]:
+    """(frames, {tier: (SR, SPL)}) of each validation check of a run."""
+    last = torch.load(run / "checkpoint" / "last.pt", map_location="cpu", weights_only=False)
+    frames = {int(row[0]): float(row[1]) for row in csv.reader(open(run / "log" / "dqn" / "scalars" / "frames.csv"))}
+    out = []
+    for check in last["history"]["validation"]:
+        tiers = {t.split("-")[0]: v for t, v in check["tiers"].items()}
+        out.append((int(frames.get(check["episode"], 0)), tiers))
+    return out
+
+
+def plot(root: Path, names: list[str], version: str, out: Path) -> Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    ref_path = RESULTS / f"astar_validation_{version}.json"
+    ref = json.loads(ref_path.read_text())["tiers"] if ref_path.is_file() else {}
+    fig, axes = plt.subplots(2, 3, figsize=(14, 7), sharex=True, sharey="row")
+    for name in names:
+        checks = _checks(root / name)
+        if not checks:
+            continue
+        xs = [f / 1e6 for f, _ in checks]
+        for j, tier in enumerate(("low", "medium", "high")):
+            axes[0, j].plot(xs, [100 * c[tier][0] for _, c in checks], marker=".", label=name)
+            axes[1, j].plot(xs, [c[tier][1] for _, c in checks], marker=".", label=name)
+    for j, tier in enumerate(("low", "medium", "high")):
+        if tier in ref:
+            axes[0, j].axhline(100 * ref[tier]["success_rate"], color="k", ls="--", label="A* (same episodes)")
+            axes[1, j].axhline(ref[tier]["spl"], color="k", ls="--", label="A* (same episodes)")
+        axes[0, j].set_title(f"{tier}-{version}")
+        axes[1, j].set_xlabel("training frames (millions)")
+    axes[0, 0].set_ylabel("validation success rate (%)")
+    axes[1, 0].set_ylabel("validation SPL")
+    axes[0, 0].legend(fontsize=7)
+    fig.suptitle("Greedy validation checks (50 episodes per tier) against training frames")
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=90)
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("action", choices=("reference", "plot"))
+    parser.add_argument("--version", default="v1", choices=("v1", "v2"))
+    parser.add_argument("--runs", default="")
+    parser.add_argument("--root", default="runs/issue21")
+    parser.add_argument("--out", default=None)
+    args = parser.parse_args()
+    if args.action == "reference":
+        print(reference(args.version))
+    else:
+        names = [n for n in args.runs.split(",") if n]
+        print(plot(Path(args.root), names, args.version, Path(args.out or RESULTS / f"curves-{args.version}.png")))
+
+
+if __name__ == "__main__":
+    main()
