@@ -3,6 +3,7 @@ frames for a set of DQN runs, beside A*'s score on the same validation episodes.
 
     python scripts/issue21_curves.py reference --version v1     # A* on the validation sets, once
     python scripts/issue21_curves.py plot --runs planner-s0,planner-demo-s0 --version v1 --out results/issue21/curves-v1.png
+    python scripts/issue21_curves.py export --runs planner-s0,planner-demo-s0   # results/issue21/validation_<run>.json
 
 The reference is written to ``results/issue21/astar_validation_<version>.json``. The
 held-out sets play no part here: these are the validation checks that pick ``best.pt``.
@@ -47,6 +48,29 @@ def _checks(run: Path) -> list[tuple[int, dict]]:
     return out
 
 
+def export(root: Path, names: list[str]) -> list[Path]:
+    """Write each run's validation checks (frames, episode, per-tier SR and SPL), its
+    config and counters to ``results/issue21/validation_<run>.json`` (committed; the run
+    folders are not)."""
+    written = []
+    for name in names:
+        run = root / name
+        last = torch.load(run / "checkpoint" / "last.pt", map_location="cpu", weights_only=False)
+        frames = {int(r[0]): float(r[1]) for r in csv.reader(open(run / "log" / "dqn" / "scalars" / "frames.csv"))}
+        checks = [{"episode": c["episode"], "frames": int(frames.get(c["episode"], 0)),
+                   "tiers": {t: {"success_rate": sr, "spl": spl} for t, (sr, spl) in c["tiers"].items()}}
+                  for c in last["history"]["validation"]]
+        successes = last["history"]["successes"]
+        doc = {"run": name, "config": last["config"], "counters": last["counters"],
+               "training_success_last_250": (sum(successes[-250:]) / max(1, len(successes[-250:]))),
+               "validation_checks": checks}
+        out = RESULTS / f"validation_{name}.json"
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(json.dumps(doc, indent=1) + "\n")
+        written.append(out)
+    return written
+
+
 def plot(root: Path, names: list[str], version: str, out: Path) -> Path:
     import matplotlib
 
@@ -82,7 +106,7 @@ def plot(root: Path, names: list[str], version: str, out: Path) -> Path:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("action", choices=("reference", "plot"))
+    parser.add_argument("action", choices=("reference", "plot", "export"))
     parser.add_argument("--version", default="v1", choices=("v1", "v2"))
     parser.add_argument("--runs", default="")
     parser.add_argument("--root", default="runs/issue21")
@@ -90,6 +114,9 @@ def main() -> None:
     args = parser.parse_args()
     if args.action == "reference":
         print(reference(args.version))
+    elif args.action == "export":
+        for path in export(Path(args.root), [n for n in args.runs.split(",") if n]):
+            print(path)
     else:
         names = [n for n in args.runs.split(",") if n]
         print(plot(Path(args.root), names, args.version, Path(args.out or RESULTS / f"curves-{args.version}.png")))

@@ -31,7 +31,8 @@ import numpy as np
 import pytest
 
 from mjnav import provenance
-from mjnav.agents.registry import SHIPPED_AGENTS, load_agent
+from mjnav.agents.contract import agent_observations
+from mjnav.agents.registry import SHIPPED_AGENTS, available_agents, load_agent
 from mjnav.envs.dm import make_env
 from mjnav.eval.episodes import load_episode_set
 from mjnav.eval.rollout import run_episode
@@ -47,15 +48,21 @@ SUCCESS_TOLERANCE = 0.10
 """Largest difference in the success count, as a fraction of the records (at least 2)."""
 
 
-def replay(tier: str, n: int, agents=SHIPPED_AGENTS, **overrides) -> list[dict]:
+GOLDEN_AGENTS = tuple(dict.fromkeys(r["agent"] for records in GOLDEN["tiers"].values() for r in records))
+"""The agents the golden file records, in its order."""
+
+
+def replay(tier: str, n: int, agents=GOLDEN_AGENTS, **overrides) -> list[dict]:
     """Records (plus ``trajectory_sha256``) of ``agents`` on the first ``n`` held-out
     episodes of ``tier`` (a name or a versioned id such as ``low-v1``), in (agent,
-    episode) order; ``overrides`` change the tier spec (the sensitivity tests)."""
+    episode) order, each in an env with the observation blocks it declares;
+    ``overrides`` change the tier spec (the sensitivity tests)."""
     episode_set = load_episode_set(tier, n, verify=False)
-    env = make_env(tier, world_seeds=list(episode_set.seeds), **overrides)
     out = []
     for agent in agents:
         policy = load_agent(agent, tier)
+        env = make_env(tier, world_seeds=list(episode_set.seeds), perception=agent_observations(policy, agent),
+                       **overrides)
         for _ in range(n):
             digest = hashlib.sha256()
 
@@ -158,3 +165,10 @@ def test_statistical_check_fails_on_a_changed_motor_gain(monkeypatch):
 def test_statistical_check_passes_the_recording_itself():
     records = [r for tier in GOLDEN["tiers"] for r in GOLDEN["tiers"][tier]]
     assert statistical_differences(records, records) == []
+
+
+def test_every_available_shipped_agent_has_golden_episodes():
+    # A shipped agent whose weights exist must be replayed: shipping new weights means
+    # re-recording its entries (their provenance in the golden file's "about").
+    available, _missing = available_agents("low-v1")
+    assert set(GOLDEN_AGENTS) == set(available) and set(GOLDEN_AGENTS) <= set(SHIPPED_AGENTS)
