@@ -22,7 +22,6 @@ from pathlib import Path
 import numpy as np
 import torch
 from tensordict import TensorDict
-from tensordict.nn import TensorDictModuleBase
 from torchrl.data import LazyTensorStorage
 from tqdm import tqdm
 
@@ -39,21 +38,6 @@ DEMO_SEED_TAG = 0xDE30
 """Mixed into the run's seed for the demonstration worlds' stream (apart from the collector's)."""
 
 
-class _PlannerPolicy(TensorDictModuleBase):
-    """The A* agent as a TensorDict policy of an unbatched training env."""
-
-    in_keys = ["observation", "lidar", "pose", "goal"]
-    out_keys = ["action"]
-
-    def __init__(self, agent: AStarAgent):
-        super().__init__()
-        self.agent = agent
-
-    def forward(self, tensordict):
-        """A*'s action for this step."""
-        return self.agent(tensordict)
-
-
 def demo_world_seeds(cfg: DQNConfig) -> list[int]:
     """World seeds of the demonstration episodes (training range, their own stream)."""
     rng = np.random.default_rng(np.random.SeedSequence([cfg.seed, DEMO_SEED_TAG]))
@@ -66,8 +50,7 @@ def collect_demonstrations(cfg: DQNConfig, preprocessing, progress: bool = False
     tiers = world_tiers(cfg)
     episode_tiers = [tiers[k % len(tiers)] for k in range(len(seeds))]
     envs: dict[str, object] = {}
-    agent = AStarAgent()
-    policy = _PlannerPolicy(agent)
+    agent = AStarAgent()  # a TensorDict policy reading observation, lidar, pose and goal
     chunks, successes, outcomes = [], 0, {}
     bar = tqdm(total=len(seeds), disable=not progress, unit="ep", desc="A* demonstrations", dynamic_ncols=True)
     try:
@@ -81,7 +64,7 @@ def collect_demonstrations(cfg: DQNConfig, preprocessing, progress: bool = False
             task = base.worlds[0].task
             agent.reset_episode({"static_map": task.world.static_map, "spec": task.spec})
             with torch.no_grad():
-                rollout = env.rollout(cfg.max_steps, policy, tensordict=td, auto_reset=False,
+                rollout = env.rollout(cfg.max_steps, agent, tensordict=td, auto_reset=False,
                                       break_when_any_done=True)
             chunks.append(preprocessing(rollout.unsqueeze(0)))
             outcome = task.outcome or "timeout"
