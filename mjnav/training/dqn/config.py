@@ -15,6 +15,7 @@ from mjnav.sim.tiers import LATEST_VERSION, TIER_IDS, TIERS, expand_tiers, resol
 from mjnav.agents.dqn import input_size
 from mjnav.tasks.perception import check_perception
 from mjnav.tasks.spaces import N_ACTIONS
+from mjnav.training.dqn.shaping import SHAPINGS
 
 
 MAX_UTD_RATIO = 64
@@ -208,8 +209,8 @@ class DQNConfig:
             if not isinstance(getattr(self, name), bool):
                 raise MjnavError(f"{name} must be true or false, got {getattr(self, name)!r}")
         self.observations = check_perception(self.observations)
-        if self.shaping not in ("ng", "progress"):
-            raise MjnavError(f"shaping must be one of ng, progress, got {self.shaping!r}")
+        if self.shaping not in SHAPINGS:
+            raise MjnavError(f"shaping must be one of {', '.join(SHAPINGS)}, got {self.shaping!r}")
         if self.eps_schedule not in EPS_SCHEDULES:
             raise MjnavError(f"eps_schedule must be one of {', '.join(EPS_SCHEDULES)}, got {self.eps_schedule!r}")
         for name in ("shaping_scale", "near_obstacle_penalty", "near_obstacle_distance", "stuck_penalty",
