@@ -16,11 +16,9 @@ import pathlib
 import sys
 
 from mjnav.agents import astar, astar_oracle, dqn, qlearning, reactive
+from mjnav.agents.names import SHIPPED_AGENTS  # noqa: F401  (defined there, light, for the CLI's parsers)
 from mjnav.errors import MjnavError
 
-SHIPPED_AGENTS = ("astar", "qlearning", "reactive", "dqn-paper", "dqn", "astar-oracle")
-"""Shipped agents, in the order the bench reports them (its default list): the
-privileged reference last, below the agents it is a ceiling for."""
 DISPLAY_NAMES = {"astar": "A*", "qlearning": "Q-learning", "reactive": "Traditional (reactive)", "dqn": "DQN",
                  "dqn-paper": "DQN (paper's agent)", "astar-oracle": "A* + mover oracle (privileged)"}
 """Row labels of the results table (the paper's Table 2 names)."""

@@ -15,6 +15,10 @@ from typing import Callable, Optional
 
 import mjnav.supervisor as supervisor
 
+DEFAULT_AGENT_STEP_TIMEOUT_S = 60.0
+"""Wall-clock seconds one agent call (a step, or ``reset_episode``) may take by default
+(here, in a module without torch, for the parsers of ``mjnav bench`` and ``mjnav render``;
+:mod:`mjnav.eval.rollout` re-exports it)."""
 HARD_LIMIT_GRACE_S = 5.0
 """How long past its limit an agent call that escaped SIGALRM may run before the watchdog
 ends the command (at least; half the limit when that is longer)."""

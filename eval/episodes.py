@@ -40,19 +40,13 @@ from dataclasses import dataclass
 
 from mjnav import __version__, provenance
 from mjnav.errors import MjnavError
+from mjnav.eval.episode_splits import DEFAULT_EPISODES, EPISODES_DIR, SPLITS  # noqa: F401  (re-exported)
 from mjnav.io import write_bytes_atomic
-from mjnav.seeds import BENCHMARK_SEED_BASE, VALIDATION_SEED_BASE
+from mjnav.seeds import VALIDATION_SEED_BASE
 from mjnav.sim.tiers import TierSpec, get_tier
 from mjnav.sim.world import World, generate_world
 from mjnav.sim.world_signature import SIGNATURE_TOLERANCE, compare_signatures, world_signature
 
-EPISODES_DIR = pathlib.Path(__file__).resolve().parent / "episode_sets"
-"""Where the published sets live."""
-DEFAULT_EPISODES = 100
-"""Episodes per held-out set (issue: 'default 100')."""
-SPLITS = {"test": (BENCHMARK_SEED_BASE, DEFAULT_EPISODES, ""),
-          "validation": (VALIDATION_SEED_BASE, 50, ".validation")}
-"""Split name -> (seed base, default episodes, file-name suffix)."""
 MAX_SEED_SKIPS = 1000
 """Give up after this many seeds in a row fail to generate a world."""
 SET_FORMAT = 2

@@ -20,8 +20,6 @@ import os
 import socket
 from typing import Callable, Iterator, Optional, Sequence
 
-import torch
-
 from mjnav.errors import MjnavError
 
 INSTALL_HINT = 'pip install "mjnav[ray]"'
@@ -177,6 +175,8 @@ def _run_in_worker(fn: Callable, cwd: str, kwargs: dict):
     """A task's body: ``fn(**kwargs)`` with one torch thread, in the driver's working
     directory where this node has it (so relative plug-in paths, ``dqn@`` weights and
     modules under it resolve as they do in the driver)."""
+    import torch  # here, not at the top: the bench's parser reads INSTALL_HINT, and --help loads no torch
+
     torch.set_num_threads(1)
     previous = os.getcwd()
     moved = os.path.isdir(cwd) and os.path.realpath(cwd) != os.path.realpath(previous)

@@ -20,13 +20,11 @@ from tensordict import TensorDict
 import mjnav.supervisor as supervisor
 from mjnav.agents.registry import load_agent
 from mjnav.errors import MjnavError
-from mjnav.eval.agent_clock import AgentClock, AgentStepTimeout
+from mjnav.eval.agent_clock import DEFAULT_AGENT_STEP_TIMEOUT_S, AgentClock, AgentStepTimeout
 from mjnav.eval.records import PHYSICS_STATS, EpisodeRecord
 from mjnav.tasks.perception import PERCEPTION_OPTIONS
 from mjnav.tasks.spaces import N_ACTIONS
 
-DEFAULT_AGENT_STEP_TIMEOUT_S = 60.0
-"""Wall-clock seconds one agent call (a step, or ``reset_episode``) may take by default."""
 MAX_AGENT_STEP_TIMEOUT_S = 86400.0
 """The longest per-step limit accepted (the system's interval timer takes no more than this
 reliably; 0 turns the limit off)."""

@@ -1,11 +1,14 @@
 """The ``mjnav`` command line.
 
 Each subcommand lives in its own module under ``mjnav/commands/`` exposing
-``add_parser(subparsers)`` and ``run(args) -> int``. The CLI sets rendering
-defaults (``MUJOCO_GL=egl`` unless the user set it) before anything imports
-mujoco, and turns every ``MjnavError`` into one line on stderr and exit code 2.
-A ``MUJOCO_GL`` that mujoco or dm_control would reject, or whose backend fails to
-load while they are imported, is one such line too, for every command.
+``add_parser(subparsers)`` and ``run(args) -> int`` (see :mod:`mjnav.commands`);
+:func:`build_parser` builds the whole parser without importing torch, mujoco,
+dm_control or matplotlib, so ``--help``, ``--version`` and usage errors answer at
+once, and the heavy modules load inside the command's ``run``. The CLI sets
+rendering defaults (``MUJOCO_GL=egl`` unless the user set it) before that, and
+turns every ``MjnavError`` into one line on stderr and exit code 2. A ``MUJOCO_GL``
+that mujoco or dm_control would reject, or whose backend fails to load while they
+are imported, is one such line too, for every command.
 """
 
 from __future__ import annotations
@@ -19,9 +22,11 @@ import sys
 import warnings
 
 import mjnav.supervisor as supervisor
+from mjnav import __version__
 from mjnav.errors import MjnavError
+from mjnav.provenance import package_version
 
-COMMANDS = ("bench", "train", "render", "perf", "episodes")
+COMMANDS = ("bench", "train", "render", "perf", "episodes", "report")
 """Subcommands, one module each under ``mjnav/commands/``, in ``--help`` order."""
 MUJOCO_GL_VALUES = ("egl", "osmesa", "glfw", "", "1", "on", "true", "enable", "enabled",
                     "0", "off", "false", "disable", "disabled")
@@ -32,6 +37,8 @@ _GL_MODULES = ("OpenGL", os.path.join("mujoco", "egl"), os.path.join("mujoco", "
                os.path.join("mujoco", "glfw"), os.path.join("mujoco", "rendering"),
                os.path.join("dm_control", "_render"))
 """Where an import error of a GL backend comes from (PyOpenGL, mujoco's and dm_control's GL code)."""
+VERSION_PACKAGES = ("mujoco", "dm-control", "torch", "torchrl")
+"""Distributions whose versions ``mjnav --version`` shows (read from their metadata, not imported)."""
 
 
 def check_mujoco_gl(value: str) -> None:
@@ -50,6 +57,21 @@ def _caused_by_gl(error: BaseException) -> bool:
         while tb is not None:
             filename = tb.tb_frame.f_code.co_filename
             if any(os.sep + part + os.sep in filename for part in _GL_MODULES):
+                return True
+            tb = tb.tb_next
+        error = error.__cause__ or error.__context__
+    return False
+
+
+def _raised_while_importing(error: BaseException) -> bool:
+    """Whether ``error`` (or one it arose from) went through a module's top-level code,
+    i.e. was raised while a module was being imported, not by a call after it loaded."""
+    seen = set()
+    while error is not None and id(error) not in seen:
+        seen.add(id(error))
+        tb = error.__traceback__
+        while tb is not None:
+            if tb.tb_frame.f_code.co_name == "<module>":
                 return True
             tb = tb.tb_next
         error = error.__cause__ or error.__context__
@@ -79,6 +101,55 @@ class Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {' '.join(message.split())} (see {self.prog} --help)\n")
 
 
+def version_line() -> str:
+    """``mjnav 0.1.0 (mujoco 4.0.1, dm-control 1.0.52, torch ..., torchrl ...)``, from the
+    installed distributions' metadata: nothing of them is imported."""
+    found = ", ".join(f"{name} {package_version(name) or 'not installed'}" for name in VERSION_PACKAGES)
+    return f"mjnav {__version__} ({found})"
+
+
+class _VersionAction(argparse.Action):
+    """``--version``: print :func:`version_line` and exit 0 (the line is read only when asked for)."""
+
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS, help=None):
+        super().__init__(option_strings, dest=dest, default=default, nargs=0, help=help)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        print(version_line())
+        parser.exit(0)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The complete ``mjnav`` parser, every command of :data:`COMMANDS` in it, built without
+    importing torch, mujoco, dm_control or matplotlib (the command modules are light)."""
+    parser = Parser(prog="mjnav", description="MuJoCo navigation benchmark")
+    parser.add_argument("--version", action=_VersionAction,
+                        help="print the versions of mjnav and of the simulator and learning libraries, and exit")
+    sub = parser.add_subparsers(dest="command", required=True)
+    for name in COMMANDS:
+        importlib.import_module(f"mjnav.commands.{name}").add_parser(sub)
+    return parser
+
+
+class _GLLoadError(MjnavError):
+    """A ``MUJOCO_GL`` backend failed to load (reported as ``mjnav: error: ...``, whichever
+    command loaded it)."""
+
+
+def _run_command(name: str, args, gl: str, default_gl: bool) -> int:
+    """The command's ``run(args)``. It imports the heavy modules, mujoco and dm_control
+    among them, which read ``MUJOCO_GL`` then: a GL backend that fails to load while they
+    are imported is one line, as is every other error."""
+    try:
+        with warnings.catch_warnings():  # dm_control starts glfw on import: without a display it warns
+            warnings.filterwarnings("ignore", module="glfw")  # (a command that renders then fails in one line)
+            return int(importlib.import_module(f"mjnav.commands.{name}").run(args) or 0)
+    except Exception as e:
+        if isinstance(e, MjnavError) or not (_caused_by_gl(e) and _raised_while_importing(e)):
+            raise
+        raise _GLLoadError(_gl_load_error(gl, e, default_gl)) from None
+
+
 def main(argv=None) -> int:
     """Entry point of the ``mjnav`` console script."""
     default_gl = "MUJOCO_GL" not in os.environ
@@ -88,29 +159,17 @@ def main(argv=None) -> int:
         check_mujoco_gl(gl)
     except MjnavError as e:
         return _error("mjnav", str(e))
-    # The commands are imported only now: importing mujoco and dm_control reads
-    # MUJOCO_GL once, so it must be set first (``import mjnav`` loads neither).
+    # MUJOCO_GL is set before the command runs: importing mujoco and dm_control reads it
+    # once, and only a command's run imports them (``import mjnav`` and the parser load neither).
+    args = build_parser().parse_args(argv)
     try:
-        with warnings.catch_warnings():  # dm_control starts glfw on import: without a display it warns
-            warnings.filterwarnings("ignore", module="glfw")  # (a command that renders then fails in one line)
-            modules = {name: importlib.import_module(f"mjnav.commands.{name}") for name in COMMANDS}
-    except Exception as e:
-        if not _caused_by_gl(e):
-            raise
-        return _error("mjnav", _gl_load_error(gl, e, default_gl))
-    parser = Parser(prog="mjnav", description="MuJoCo navigation benchmark")
-    sub = parser.add_subparsers(dest="command", required=True)
-    for module in modules.values():
-        module.add_parser(sub)
-    args = parser.parse_args(argv)
-    try:
-        rc = int(modules[args.command].run(args) or 0)
+        rc = _run_command(args.command, args, gl, default_gl)
         sys.stdout.flush()  # here, so that a full disk behind stdout is one line too
         return rc
     except MjnavError as e:
         if isinstance(e, StreamError):
             _silence_stdout()
-        return _error(f"mjnav {args.command}", str(e))
+        return _error("mjnav" if isinstance(e, _GLLoadError) else f"mjnav {args.command}", str(e))
     except BrokenPipeError:  # the reader of stdout went away (``mjnav bench | head``): stop quietly, as Unix tools do
         _silence_stdout()
         return 128 + 13  # as if ended by SIGPIPE

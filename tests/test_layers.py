@@ -34,7 +34,20 @@ LAYERS = (
 
 # (module, imported module prefix): in-function imports of mjnav code, each with its reason in the module.
 LOCAL_IMPORTS_ALLOWED = {
-    ("mjnav.cli", "mjnav.commands"),  # MUJOCO_GL must be set before mujoco loads
+    # A command's parser is light and its run imports the work: --help must not load the
+    # simulator, torch or plotting (and MUJOCO_GL must be set before mujoco loads).
+    ("mjnav.commands.bench", "mjnav.commands.bench_impl"),
+    ("mjnav.commands.train", "mjnav.commands.train_impl"),
+    ("mjnav.commands.render", "mjnav.commands.render_impl"),
+    ("mjnav.commands.perf", "mjnav.commands.perf_impl"),
+    ("mjnav.commands.episodes", "mjnav.commands.episodes_impl"),
+    # `mjnav train --help` builds its flags from DQNConfig: checking a config needs torch and
+    # the simulator, the dataclass must not (--help must not load the simulator or torch).
+    ("mjnav.training.dqn.config", "mjnav.agents.dqn"),
+    ("mjnav.training.dqn.config", "mjnav.tasks"),
+    ("mjnav.training.dqn.config", "mjnav.training.dqn.shaping"),
+    ("mjnav.commands.report", "mjnav.commands.report_impl"),  # the parser loads no numpy or scipy
+    ("mjnav.commands.report_impl", "mjnav.eval.report_plot"),  # the bench and torch only for --plot
 }
 
 

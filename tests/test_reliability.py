@@ -26,9 +26,9 @@ import torch
 from tensordict import TensorDict
 
 import mjnav
-import mjnav.commands.bench
-import mjnav.commands.perf
-import mjnav.commands.render
+import mjnav.commands.bench_impl
+import mjnav.commands.perf_impl
+import mjnav.commands.render_impl
 import mjnav.envs.dm
 from mjnav.cli import main
 from mjnav.errors import MjnavError
@@ -61,8 +61,8 @@ def no_bench(monkeypatch):
     """Fail the test if the bench starts: checks must come before any episode."""
     def refuse(*args, **kwargs):
         raise AssertionError("the bench ran before its arguments were checked")
-    monkeypatch.setattr(mjnav.commands.bench.bench, "run_bench", refuse)
-    monkeypatch.setattr(mjnav.commands.bench.bench, "load_agent_guarded", refuse)
+    monkeypatch.setattr(mjnav.commands.bench_impl.bench, "run_bench", refuse)
+    monkeypatch.setattr(mjnav.commands.bench_impl.bench, "load_agent_guarded", refuse)
 
 
 BENCH = ("bench", "--tier", "low-v1", "--agents", "reactive", "--episodes", "1", "--no-progress")
@@ -102,19 +102,19 @@ def test_output_that_is_a_special_file_is_refused():
 
 
 def test_video_dir_that_is_a_file_fails_before_any_episode(tmp_path, capsys, monkeypatch):
-    monkeypatch.setattr(mjnav.commands.bench.bench, "run_bench", lambda *a, **k: pytest.fail("the bench ran"))
+    monkeypatch.setattr(mjnav.commands.bench_impl.bench, "run_bench", lambda *a, **k: pytest.fail("the bench ran"))
     (tmp_path / "file").write_text("x")
     one_line_error(*run_cli(capsys, *BENCH, "--video-dir", str(tmp_path / "file"))[::2], "--video-dir")
 
 
 def test_perf_json_is_checked_before_measuring(tmp_path, capsys, monkeypatch):
-    monkeypatch.setattr(mjnav.commands.perf, "measure_env_speed",
+    monkeypatch.setattr(mjnav.commands.perf_impl, "measure_env_speed",
                         lambda *a, **k: pytest.fail("perf measured before --json was checked"))
     one_line_error(*run_cli(capsys, "perf", "--tier", "low-v1", "--json", str(tmp_path))[::2], "--json")
 
 
 def test_render_out_is_checked_before_the_agent_loads(tmp_path, capsys, monkeypatch):
-    monkeypatch.setattr(mjnav.commands.render, "load_agent_guarded",
+    monkeypatch.setattr(mjnav.commands.render_impl, "load_agent_guarded",
                         lambda *a: pytest.fail("the agent loaded before --out was checked"))
     (tmp_path / "file").write_text("x")
     rc, _, err = run_cli(capsys, "render", "--agent", "reactive", "--out", str(tmp_path / "file" / "x.mp4"))
@@ -232,7 +232,7 @@ def test_glfw_without_a_display_is_one_line(tmp_path):
 
 def test_render_with_rendering_off_fails_before_the_agent_loads(tmp_path, capsys, monkeypatch):
     monkeypatch.setenv("MUJOCO_GL", "off")
-    monkeypatch.setattr(mjnav.commands.render, "load_agent_guarded",
+    monkeypatch.setattr(mjnav.commands.render_impl, "load_agent_guarded",
                         lambda *a: pytest.fail("the agent loaded although nothing can render"))
     rc, _, err = run_cli(capsys, "render", "--agent", "reactive", "--out", str(tmp_path / "x.mp4"))
     one_line_error(rc, err, "MUJOCO_GL='off' cannot render offscreen")
@@ -480,7 +480,7 @@ def test_perf_with_too_many_beams_fails_fast(capsys, monkeypatch):
 
 
 def test_a_json_write_that_fails_after_the_bench_saves_the_results_elsewhere(tmp_path, capsys, monkeypatch):
-    real_write = mjnav.commands.bench.bench.write_json_atomic
+    real_write = mjnav.commands.bench_impl.bench.write_json_atomic
     target = tmp_path / "out.json"
 
     def disk_full(path, document, flag="--json"):
@@ -488,7 +488,7 @@ def test_a_json_write_that_fails_after_the_bench_saves_the_results_elsewhere(tmp
             raise MjnavError(f"{flag} {path}: [Errno 28] No space left on device")
         return real_write(path, document, flag)
 
-    monkeypatch.setattr(mjnav.commands.bench.bench, "write_json_atomic", disk_full)
+    monkeypatch.setattr(mjnav.commands.bench_impl.bench, "write_json_atomic", disk_full)
     monkeypatch.setattr(tempfile, "tempdir", str(tmp_path / "rescue"))
     (tmp_path / "rescue").mkdir()
     rc, out, err = run_cli(capsys, "bench", "--tier", "low-v1", "--agents", "astar", "--episodes", "1",
@@ -502,7 +502,7 @@ def test_when_the_rescue_write_fails_too_no_empty_file_is_left(tmp_path, capsys,
     def disk_full(path, document, flag="--json"):
         raise MjnavError(f"cannot write {path}: No space left on device")
 
-    monkeypatch.setattr(mjnav.commands.bench.bench, "write_json_atomic", disk_full)
+    monkeypatch.setattr(mjnav.commands.bench_impl.bench, "write_json_atomic", disk_full)
     monkeypatch.setattr(tempfile, "tempdir", str(tmp_path / "rescue"))
     (tmp_path / "rescue").mkdir()
     rc, _, err = run_cli(capsys, "bench", "--tier", "low-v1", "--agents", "astar", "--episodes", "1",

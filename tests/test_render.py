@@ -15,7 +15,7 @@ import pytest
 import torch
 
 import mjnav
-import mjnav.commands.render
+import mjnav.commands.render_impl
 from mjnav.cli import main
 from mjnav.commands.video_options import (add_video_arguments, bench_episode_video, bench_video_path,
                                           held_out_world_seeds, record_videos_for_bench, videos_requested)
@@ -254,8 +254,8 @@ def test_bench_video_arguments(tmp_path):
 
 def test_cli_render_writes_a_video(tmp_path, monkeypatch, capsys):
     """``mjnav render`` end to end with a shipped agent, episodes cut to 4 steps."""
-    real_make_env = mjnav.commands.render.make_env
-    monkeypatch.setattr(mjnav.commands.render, "make_env",
+    real_make_env = mjnav.commands.render_impl.make_env
+    monkeypatch.setattr(mjnav.commands.render_impl, "make_env",
                         lambda tier, **kw: real_make_env(tier, max_steps=4, **kw))
     out = tmp_path / "low.mp4"
     code = main(["render", "--tier", "low", "--agent", "reactive", "--episode", "0", "--out", str(out),

@@ -12,6 +12,7 @@ import torch
 from tensordict import TensorDict
 
 from mjnav.agents import dqn as policy_module
+from mjnav.agents.contract import agent_observations
 from mjnav.cli import main
 from mjnav.errors import MjnavError
 from mjnav.eval.episodes import validation_seeds
@@ -92,9 +93,10 @@ def test_episode_row_scores_spl_with_the_eval_metrics():
 def test_validator_scores_like_the_benchmark():
     actor = policy_module.load_policy("low")
     actor.train()
-    results = Validator(["low"], 1).run(actor)
+    blocks = agent_observations(actor, "dqn")  # what the shipped weights read, as the bench builds it
+    results = Validator(["low"], 1, blocks).run(actor)
     assert actor.training, "the actor's mode is restored"
-    env = make_env("low", seed=0, world_seeds=validation_seeds("low", 1))
+    env = make_env("low", seed=0, world_seeds=validation_seeds("low", 1), perception=blocks)
     records = [run_episode(env, policy_module.load_policy("low"), "dqn")]
     assert results == {"low": (success_rate(records) / 100.0, spl(records))}
 

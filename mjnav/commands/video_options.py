@@ -3,6 +3,7 @@
 Not a subcommand: :mod:`mjnav.cli` loads only the modules named in its
 ``COMMANDS``. ``mjnav bench --video-dir DIR [--videos K]`` records the first K
 held-out episodes of every agent on every tier as ``DIR/<tier>_<agent>_ep<NNN>.mp4``.
+The flags themselves are :mod:`mjnav.commands.video_flags` (light, for ``--help``).
 """
 
 from __future__ import annotations
@@ -12,24 +13,14 @@ from pathlib import Path
 from typing import Callable, Optional
 
 from mjnav.agents.contract import agent_observations
+from mjnav.commands.video_flags import add_video_arguments  # noqa: F401  (re-exported)
 from mjnav.envs.dm import make_env
 from mjnav.errors import MjnavError
 from mjnav.io import check_output_dir
 from mjnav.eval.episodes import load_episode_set
 from mjnav.eval.rollout import DEFAULT_AGENT_STEP_TIMEOUT_S
 from mjnav.tools.gl import gl_backend
-from mjnav.tools.scene import VIEWS
 from mjnav.tools.video import EpisodeVideo, record_episode_video
-
-
-def add_video_arguments(parser) -> None:
-    """Add ``--video-dir DIR``, ``--videos K`` and ``--video-view`` to an argparse parser."""
-    group = parser.add_argument_group("videos")
-    group.add_argument("--video-dir", type=Path, default=None,
-                       help="write MP4s of the first episodes of each agent into DIR (created if missing)")
-    group.add_argument("--videos", type=int, default=None, metavar="K",
-                       help="how many episodes per agent and tier to record (default 1 with --video-dir)")
-    group.add_argument("--video-view", default="both", choices=VIEWS, help="camera view of the videos")
 
 
 def videos_requested(args) -> int:

@@ -37,15 +37,10 @@ from mjnav.sim.geometry import beam_angles
 from mjnav.tools.gl import open_renderer, render_with_caption, upload_hfield
 from mjnav.tools import terrain_map
 from mjnav.tools.terrain_map import LEGEND as _LEGEND, terrain_map_boxes
+from mjnav.tools.views import DEFAULT_HEIGHT, DEFAULT_WIDTH, VIEWS  # noqa: F401  (re-exported)
 
-VIEWS = ("chase", "top", "both")
-"""``chase``: behind the robot; ``top``: the whole arena from above; ``both``: side by side."""
 VIEW_CAMERAS = {"chase": "robot/chase", "top": "top"}
 """The MJCF camera behind each single view."""
-DEFAULT_WIDTH = 320
-"""Default width of one view in pixels; ``both`` puts two views side by side."""
-DEFAULT_HEIGHT = 240
-"""Default height of a view in pixels."""
 
 _MIN_SIZE = 32
 _TRAIL_RGBA = np.array([1.0, 0.85, 0.1, 1.0], np.float32)
@@ -136,8 +131,9 @@ class EpisodeRenderer:
         """(width, height) of the frames :meth:`frame` returns."""
         return self.width * len(self._views), self.height
 
-    def frame(self, timestep, agent_name: str = "") -> np.ndarray:
-        """Render the environment's current state; ``timestep`` is the latest one."""
+    def track(self, timestep) -> None:
+        """Follow the episode to ``timestep`` without drawing (the trail grows as with
+        :meth:`frame`), so that a caller may render only some steps, e.g. the last."""
         physics = self._env.physics
         if physics.model.ptr is not self._model:
             self._bind(physics)
@@ -146,11 +142,15 @@ class EpisodeRenderer:
             self._new_episode(task.world)
         elif timestep.first():
             self._trail = []
-        observation = timestep.observation
-        pose = np.asarray(observation["pose"], np.float64)
+        pose = np.asarray(timestep.observation["pose"], np.float64)
         self._trail.append(np.array([pose[0], pose[1],
                                      float(task.world.terrain_height(pose[:2])) + 0.03]))
-        scan = np.asarray(observation["lidar"], np.float64)
+
+    def frame(self, timestep, agent_name: str = "") -> np.ndarray:
+        """Render the environment's current state; ``timestep`` is the latest one."""
+        self.track(timestep)
+        task = self._env.task
+        scan = np.asarray(timestep.observation["lidar"], np.float64)
         images = []
         for i, (name, cam_id) in enumerate(self._views):
             self._build_scene(name, cam_id, scan)

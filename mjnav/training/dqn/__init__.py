@@ -16,13 +16,30 @@ gamma 0.95; ``HardUpdate`` of the target network every 500 updates; Adam at
 1e-3 on mini-batches of 64; a TorchRL logger (CSV, or TensorBoard when asked).
 
 Command line: ``mjnav train --agent dqn``.
+
+The names below are imported on first use, as ``mjnav.make_env`` is: importing a
+submodule runs this file first, and ``mjnav train --help`` reads :mod:`.config`
+(light) without loading torch, torchrl or the simulator that the others need.
 """
 
-from mjnav.training.dqn.checkpoint import CHECKPOINT_FORMAT, load_checkpoint
-from mjnav.training.dqn.config import DQNConfig, config_field_docs, epsilon_after
-from mjnav.training.dqn.curves import moving_average, plot_curve
-from mjnav.training.dqn.logs import read_scalar_log
-from mjnav.training.dqn.loop import train
+import importlib
+
+_LAZY = {"CHECKPOINT_FORMAT": "checkpoint", "load_checkpoint": "checkpoint", "DQNConfig": "config",
+         "config_field_docs": "config", "epsilon_after": "config", "moving_average": "curves",
+         "plot_curve": "curves", "read_scalar_log": "logs", "train": "loop"}
+"""Public name -> the submodule that defines it."""
 
 __all__ = ["CHECKPOINT_FORMAT", "DQNConfig", "config_field_docs", "epsilon_after", "load_checkpoint",
            "moving_average", "plot_curve", "read_scalar_log", "train"]
+
+
+def __getattr__(name):
+    if name in _LAZY:
+        value = getattr(importlib.import_module(f"{__name__}.{_LAZY[name]}"), name)
+        globals()[name] = value  # once: later lookups do not come here
+        return value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__))

@@ -1,5 +1,9 @@
 """DQNConfig: every setting of a DQN run, each field citing the paper's Table 1
-or saying that it is not in it (``mjnav train`` turns each into a flag)."""
+or saying that it is not in it (``mjnav train`` turns each into a flag).
+
+Light to import: ``mjnav train --help`` builds its flags from this dataclass, so the
+modules that need torch or the simulator (the network's input size, the observation
+blocks, the shaping forms) are imported only inside the methods that check a config."""
 
 from __future__ import annotations
 
@@ -12,10 +16,6 @@ from dataclasses import dataclass
 
 from mjnav.errors import MjnavError
 from mjnav.sim.tiers import LATEST_VERSION, TIER_IDS, TIERS, expand_tiers, resolve_tier, tier_names
-from mjnav.agents.dqn import input_size
-from mjnav.tasks.perception import check_perception
-from mjnav.tasks.spaces import N_ACTIONS
-from mjnav.training.dqn.shaping import SHAPINGS
 
 
 MAX_UTD_RATIO = 64
@@ -167,6 +167,9 @@ class DQNConfig:
 
     def validate(self) -> "DQNConfig":
         """Raise MjnavError on values training cannot use; returns ``self``."""
+        from mjnav.tasks.perception import check_perception  # numpy, mujoco: not at --help time
+        from mjnav.training.dqn.shaping import SHAPINGS  # torch, torchrl: not at --help time
+
         positive = ("episodes", "max_steps", "batch_size", "buffer_size", "target_update_interval",
                     "num_envs", "frames_per_batch", "checkpoint_every", "eval_every", "n_steps", "frame_stack")
         for name in positive:
@@ -262,6 +265,9 @@ class DQNConfig:
         """(replay buffer bytes, network bytes) this run will allocate, roughly: each
         transition stores the stacked observation twice (float32) plus a few scalars; the
         network, its target copy and Adam's two moments hold four copies of the weights."""
+        from mjnav.agents.dqn import input_size  # torch, torchrl: not at --help time
+        from mjnav.tasks.spaces import N_ACTIONS  # numpy: not at --help time
+
         obs = input_size(self.observations) * self.frame_stack
         buffer = self.buffer_size * (2 * obs + 8) * 4
         sizes = [obs, *self.hidden, N_ACTIONS]
