@@ -28,6 +28,7 @@ from torchrl.data import Categorical
 from torchrl.envs import CatTensors
 from torchrl.modules import MLP, QValueActor
 
+from mjnav.agents.names import DQN_ROWS  # noqa: F401  (defined there, light, for the CLI's parsers)
 from mjnav.errors import MjnavError
 from mjnav.sim.tiers import get_tier, resolve_tier
 from mjnav.tasks.perception import Perception, check_perception
@@ -42,12 +43,6 @@ WEIGHTS_DIR = Path(__file__).resolve().parent / "weights"
 """Where the shipped weights live."""
 WEIGHTS_MANIFEST = WEIGHTS_DIR / "dqn.json"
 """Provenance and tier map of the shipped weights for the v1 tiers."""
-
-
-DQN_ROWS = ("dqn", "dqn-paper")
-"""The bench's DQN rows: ``dqn``, the best DQN mjnav can make under the rules (issue 21),
-and ``dqn-paper``, the paper's agent as faithfully as it can be made (12 values,
-Table 1, the task's reward)."""
 
 
 def weights_manifest(version: str, row: str = "dqn") -> Path:

@@ -20,6 +20,7 @@ from torch import nn
 from mjnav.agents import dqn
 from mjnav.cli import main
 from mjnav.errors import MjnavError
+from mjnav.eval.episodes import validation_seeds
 from mjnav.training import dqn as training
 
 # A run small enough for CI: short episodes, tiny validation, frequent checkpoints.
@@ -145,21 +146,40 @@ def test_load_policy_errors(tmp_path):
 # ---- shipped weights ---------------------------------------------------------------
 @pytest.mark.parametrize("tier", ["low", "medium", "high", "low-v1", "medium-v1", "high-v1"])
 def test_shipped_weights_load_and_act(tier):
+    import mjnav
+    from mjnav.agents.contract import agent_observations
+
     policy = dqn.load_policy(tier)
-    out = policy(TensorDict({"observation": torch.zeros(12)}, batch_size=[]))
+    # The input the bench gives it: the env built with the blocks the weights declare.
+    env = mjnav.make_torchrl_env(tier, world_seeds=validation_seeds(tier, 1), max_steps=5,
+                                 perception=agent_observations(policy, "dqn"))
+    out = policy(env.reset())
     assert out["action"].shape == () and 0 <= int(out["action"]) < 4
     if hasattr(policy, "reset_episode"):  # a frame-stacking policy keeps one window per episode
         policy.reset_episode({})
-    batch = policy(TensorDict({"observation": torch.rand(5, 12)}, batch_size=[5]))
+    batch = policy(env.observation_spec.rand((5,)))
     assert batch["action"].shape == (5,)
+
+
+def test_shipped_weights_need_their_declared_blocks():
+    """Weights trained on extra blocks refuse an input without them (the paper's 12 values alone)."""
+    from mjnav.agents.contract import agent_observations
+
+    policy = dqn.load_policy("medium-v1")
+    assert agent_observations(policy, "dqn"), "the shipped v1 weights declare their blocks"
+    with pytest.raises(Exception, match="CatTensor|expected input keys"):
+        policy(TensorDict({"observation": torch.zeros(12)}, batch_size=[]))
 
 
 def test_shipped_weights_drive_an_episode():
     import mjnav
+    from mjnav.agents.contract import agent_observations
     from mjnav.eval.rollout import run_episode
 
-    env = mjnav.make_env("medium", world_seeds=[2**31 + 5_000_000], max_steps=40)
-    record = run_episode(env, dqn.load_policy("medium"), "dqn")
+    policy = dqn.load_policy("medium")
+    env = mjnav.make_env("medium", world_seeds=[2**31 + 5_000_000], max_steps=40,
+                         perception=agent_observations(policy, "dqn"))
+    record = run_episode(env, policy, "dqn")
     assert record.steps <= 40 and record.outcome in ("success", "collision", "tipped", "stuck", "timeout")
 
 

@@ -5,6 +5,7 @@ bench labels it as privileged. The other shipped agents never read ``info["world
 import pytest
 
 import mjnav
+from mjnav.agents.contract import agent_observations
 from mjnav.agents.astar_oracle import AStarOracleAgent
 from mjnav.agents.registry import PRIVILEGED_AGENTS, SHIPPED_AGENTS, display_name, is_privileged, load_agent
 from mjnav.errors import MjnavError
@@ -112,7 +113,6 @@ def test_oracle_needs_the_world():
 
 
 def test_other_shipped_agents_do_not_read_the_world():
-    env = mjnav.make_env("medium-v1", world_seeds=validation_seeds("medium-v1", 1), max_steps=30)
     for name in SHIPPED_AGENTS:
         if is_privileged(name):
             continue
@@ -120,6 +120,9 @@ def test_other_shipped_agents_do_not_read_the_world():
             policy = load_agent(name, "medium-v1")
         except MjnavError:  # the DQN without its weights
             continue
+        # Each agent on the env the bench builds for it: the blocks it declares.
+        env = mjnav.make_env("medium-v1", world_seeds=validation_seeds("medium-v1", 1), max_steps=30,
+                             perception=agent_observations(policy, name))
         watched = _Watch(policy)
         run_episode(env, watched, name)
         assert watched.infos and "world" not in watched.infos[0].read, name
