@@ -26,6 +26,10 @@ from pathlib import Path
 
 import torch
 
+_PD = ["--preset", "planner", "--tier", "all-v1", "--checkpoint-every", "250", "--demo-episodes", "200",
+       "--demo-pretrain-updates", "5000"]
+"""planner-demo's flags: the base of issue 21's ablation."""
+
 PIECES = {
     "paper": [],
     "double": ["--double-dqn", "true"],
@@ -48,14 +52,19 @@ PIECES = {
     "planner": ["--preset", "planner", "--tier", "all-v1", "--checkpoint-every", "250"],
     "v2planner": ["--preset", "planner", "--tier", "all-v2", "--checkpoint-every", "250", "--observations", "proprio", "elevation", "scan_pooled",
                   "prev_action", "subgoal"],
-    "planner-demo": ["--preset", "planner", "--tier", "all-v1", "--checkpoint-every", "250", "--demo-episodes", "200",
-                     "--demo-pretrain-updates", "5000"],
+    "planner-demo": _PD,
     "v2planner-demo": ["--preset", "planner", "--tier", "all-v2", "--checkpoint-every", "250", "--observations",
                        "proprio", "elevation", "scan_pooled", "prev_action", "subgoal", "--demo-episodes", "200",
                        "--demo-pretrain-updates", "5000"],
     "planner-dueling": ["--preset", "planner", "--tier", "all-v1", "--checkpoint-every", "250", "--dueling", "true"],
     "planner-curriculum": ["--preset", "planner", "--tier", "all-v1", "--checkpoint-every", "250", "--curriculum",
                            "true"],
+    # Issue 21's ablation: each piece alone on top of planner-demo (the best so far), then all four.
+    "pd-dueling": [*_PD, "--dueling", "true"],
+    "pd-nstep": [*_PD, "--n-steps", "3"],
+    "pd-curriculum": [*_PD, "--curriculum", "true"],
+    "pd-near": [*_PD, "--near-obstacle-penalty", "-1.0"],
+    "pd-all": [*_PD, "--dueling", "true", "--n-steps", "3", "--curriculum", "true", "--near-obstacle-penalty", "-1.0"],
     "combo": ["--double-dqn", "true", "--loss-function", "smooth_l1", "--grad-clip", "10", "--n-steps", "3",
               "--reward-scale", "0.01", "--frame-stack", "4"],
 }
