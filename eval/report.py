@@ -37,6 +37,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from mjnav.errors import MjnavError
+from mjnav.io import read_text
 from mjnav.sim.tiers import TIER_VERSIONS
 
 TIER_COLUMNS = ("Agent", "SR % [95 % CI]", "SPL [95 % CI]", "Collisions", "Tip-overs", "Stuck", "Timeouts",
@@ -90,16 +91,7 @@ def load_result(path, shown: "str | None" = None) -> Source:
     """The bench result at ``path``; MjnavError (one line, naming ``shown`` or the
     path) when it is missing, not JSON, or not an mjnav bench result."""
     shown = str(path) if shown is None else shown
-    try:
-        text = Path(path).read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise MjnavError(f"result file {shown!r} does not exist") from None
-    except IsADirectoryError:
-        raise MjnavError(f"result file {shown!r} is a directory; give a `mjnav bench --json` file") from None
-    except UnicodeDecodeError:
-        raise MjnavError(f"result file {shown!r} is not JSON (not UTF-8 text)") from None
-    except OSError as e:
-        raise MjnavError(f"cannot read result file {shown!r}: {e.strerror or e}") from None
+    text = read_text(path, shown, "result", "; give a `mjnav bench --json` file")
     try:
         doc = json.loads(text)
     except json.JSONDecodeError as e:

@@ -18,7 +18,7 @@ from pathlib import Path
 from mjnav.errors import MjnavError
 from mjnav.eval.report_args import parse_marker
 from mjnav.eval.report_markdown import report
-from mjnav.io import write_bytes_atomic
+from mjnav.io import read_text, write_bytes_atomic
 
 OPEN = re.compile(r"^\s*<!--\s*mjnav report:(?P<args>.*?)-->\s*$")
 """The line that opens a block; ``args`` are the words of ``mjnav report``."""
@@ -101,24 +101,11 @@ def _normal(text: str) -> str:
     return "\n".join(line.rstrip() for line in text.splitlines()).strip("\n")
 
 
-def _read(path: Path, shown: str) -> str:
-    try:
-        return path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise MjnavError(f"markdown file {shown!r} does not exist") from None
-    except IsADirectoryError:
-        raise MjnavError(f"markdown file {shown!r} is a directory") from None
-    except UnicodeDecodeError:
-        raise MjnavError(f"markdown file {shown!r} is not UTF-8 text") from None
-    except OSError as e:
-        raise MjnavError(f"cannot read markdown file {shown!r}: {e.strerror or e}") from None
-
-
 def _scan(path, shown: "str | None" = None):
     """(text, lines, [(block, generated text, stale?)]) of one markdown file."""
     path = Path(path)
     shown = str(path) if shown is None else shown
-    text = _read(path, shown)
+    text = read_text(path, shown, "markdown")
     lines = _lines(text)
     base = repo_root(path)
     out = []

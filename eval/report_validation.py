@@ -19,6 +19,7 @@ import math
 from pathlib import Path
 
 from mjnav.errors import MjnavError
+from mjnav.io import read_text
 
 TIER_NAMES = ("low", "medium", "high")
 
@@ -55,12 +56,11 @@ def _mean_spl(scores: dict) -> float:
 
 def load_row(path: Path, shown: str, upto: "int | None") -> dict:
     """One row of the table from a run's validation export or a reference file."""
+    text = read_text(path, shown, "result")
     try:
-        doc = json.loads(Path(path).read_text())
-    except FileNotFoundError:
-        raise MjnavError(f"result file {shown!r} does not exist") from None
-    except (OSError, ValueError) as e:
-        raise MjnavError(f"cannot read {shown!r} as JSON ({e})") from None
+        doc = json.loads(text)
+    except (ValueError, RecursionError) as e:
+        raise MjnavError(f"result file {shown!r} is not JSON ({e})") from None
     if not isinstance(doc, dict):
         raise MjnavError(f"{shown} is not a validation export or reference (not a JSON object)")
     if isinstance(doc.get("validation_checks"), list):

@@ -243,3 +243,19 @@ def remove_stale_temp_files(folder) -> list[Path]:
             removed.append(entry)
     return removed
 
+
+
+def read_text(path, shown: str, what: str, directory_hint: str = "") -> str:
+    """The UTF-8 text of the ``what`` file at ``path``; MjnavError (one line, naming
+    ``shown``) when it is missing, a directory (``directory_hint`` appended), not
+    UTF-8, or unreadable."""
+    try:
+        return Path(path).read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise MjnavError(f"{what} file {shown!r} does not exist") from None
+    except IsADirectoryError:
+        raise MjnavError(f"{what} file {shown!r} is a directory{directory_hint}") from None
+    except UnicodeDecodeError:
+        raise MjnavError(f"{what} file {shown!r} is not UTF-8 text") from None
+    except OSError as e:
+        raise MjnavError(f"cannot read {what} file {shown!r}: {e.strerror or e}") from None

@@ -238,12 +238,16 @@ def _bad_inputs(tmp_path) -> dict:
         "unclosed": (["--check", str(unclosed)], "unclosed.md:1: the mjnav report block is never closed"),
         "malformed": (["--update", str(malformed)], "malformed.md:1: malformed marker"),
         "missing md": (["--check", str(tmp_path / "none.md")], "does not exist"),
+        "validation missing": (["--table", "validation", str(tmp_path / "none.json")], "does not exist"),
+        "validation not json": (["--table", "validation", str(ROOT / "README.md")], "is not JSON"),
+        "validation directory": (["--table", "validation", str(tmp_path)], "is a directory"),
     }
 
 
 BAD_INPUTS = ("missing", "directory", "not json", "truncated", "array", "not mjnav", "bad metric",
               "validation export", "upto elsewhere", "twice", "bad table", "group without seeds", "bad group", "no files",
-              "files with update", "update and check", "unclosed", "malformed", "missing md")
+              "files with update", "update and check", "unclosed", "malformed", "missing md",
+              "validation missing", "validation not json", "validation directory")
 
 
 @pytest.mark.parametrize("case", BAD_INPUTS)
