@@ -38,7 +38,15 @@ def reference(version: str, episodes: int = 50) -> Path:
 
 
 def _checks(run: Path) -> list[tuple[int, dict]]:
-    """(frames, {tier: (SR, SPL)}) of each validation check of a run."""
+    """(frames, {tier: (SR, SPL)}) of each validation check of a run: from its checkpoint,
+    or from its committed export when the run folder is gone."""
+    if not (run / "checkpoint" / "last.pt").is_file():
+        exported = RESULTS / f"validation_{run.name}.json"
+        if not exported.is_file():
+            raise SystemExit(f"no checkpoint under {run} and no export {exported}")
+        doc = json.loads(exported.read_text())
+        return [(int(c["frames"]), {t.split("-")[0]: (v["success_rate"], v["spl"]) for t, v in c["tiers"].items()})
+                for c in doc["validation_checks"]]
     last = torch.load(run / "checkpoint" / "last.pt", map_location="cpu", weights_only=False)
     frames = {int(row[0]): float(row[1]) for row in csv.reader(open(run / "log" / "dqn" / "scalars" / "frames.csv"))}
     out = []
