@@ -276,6 +276,18 @@ def test_the_parser_loads_nothing_heavy():
     assert subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout == "[]\n"
 
 
+def test_the_description_names_every_table():
+    """``mjnav report --help`` (and the generated CLI reference) describes each --table choice."""
+    import argparse
+
+    from mjnav.cli import build_parser
+    from mjnav.eval.report_args import TABLES
+
+    (sub,) = [a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction)]
+    description = sub.choices["report"].description
+    assert [t for t in TABLES if f"--table {t}" not in description] == []
+
+
 def test_the_repository_markdown_agrees_with_its_results():
     """Every ``mjnav report`` block of README.md and docs/**/*.md is what its JSON gives now."""
     paths = [p for p in [ROOT / "README.md", *sorted((ROOT / "docs").rglob("*.md"))] if p.is_file()]

@@ -16,10 +16,12 @@ def add_parser(subparsers) -> None:
     p = subparsers.add_parser(
         "report", help="tables, plots and README sections from bench result files",
         description="Markdown tables of `mjnav bench --json` result files: per tier (--table tiers), one "
-                    "leaderboard per tier version merging several files (--table leaderboard), or the mean "
-                    "over training seeds of one agent family (--table seeds). --update and --check regenerate "
-                    "or verify the sections of markdown files between <!-- mjnav report: FILES [OPTIONS] --> "
-                    "and <!-- /mjnav report --> (file paths relative to the repository root).")
+                    "leaderboard per tier version merging several files (--table leaderboard), the mean "
+                    "over training seeds of one agent family (--table seeds), or training runs' validation "
+                    "exports, each at its best check, beside a reference agent's (--table validation). "
+                    "--update and --check regenerate or verify the sections of markdown files between "
+                    "<!-- mjnav report: FILES [OPTIONS] --> and <!-- /mjnav report --> (file paths relative to "
+                    "the repository root).")
     add_table_arguments(p)
     p.add_argument("--plot", default=None, metavar="PATH",
                    help="also write a bar chart of SR and SPL per tier with interval whiskers (.png, .svg, ...)")
