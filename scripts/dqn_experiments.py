@@ -65,6 +65,11 @@ PIECES = {
     "pd-curriculum": [*_PD, "--curriculum", "true"],
     "pd-near": [*_PD, "--near-obstacle-penalty", "-1.0"],
     "pd-all": [*_PD, "--dueling", "true", "--n-steps", "3", "--curriculum", "true", "--near-obstacle-penalty", "-1.0"],
+    # The same four pieces on v2, on top of v2planner-demo.
+    "v2pd-all": ["--preset", "planner", "--tier", "all-v2", "--checkpoint-every", "250", "--observations",
+                 "proprio", "elevation", "scan_pooled", "prev_action", "subgoal", "--demo-episodes", "200",
+                 "--demo-pretrain-updates", "5000", "--dueling", "true", "--n-steps", "3", "--curriculum", "true",
+                 "--near-obstacle-penalty", "-1.0"],
     "combo": ["--double-dqn", "true", "--loss-function", "smooth_l1", "--grad-clip", "10", "--n-steps", "3",
               "--reward-scale", "0.01", "--frame-stack", "4"],
 }
