@@ -26,9 +26,26 @@ from pathlib import Path
 
 import torch
 
-_PD = ["--preset", "planner", "--tier", "all-v1", "--checkpoint-every", "250", "--demo-episodes", "200",
-       "--demo-pretrain-updates", "5000"]
+_PLANNER = ["--preset", "planner", "--tier", "all-v1", "--checkpoint-every", "250"]
+"""The planner preset on v1's tier mixture. Checkpoints every 250 episodes: each holds the
+200k-transition replay buffer (0.4-1.3 GB)."""
+_V2PLANNER = ["--preset", "planner", "--tier", "all-v2", "--checkpoint-every", "250", "--observations", "proprio",
+              "elevation", "scan_pooled", "prev_action", "subgoal"]
+"""The planner preset on v2's tier mixture; v2 adds proprio and elevation."""
+_DEMO = ["--demo-episodes", "200", "--demo-pretrain-updates", "5000"]
+"""A* demonstrations in the replay buffer and the large-margin pre-training."""
+_PD = [*_PLANNER, *_DEMO]
 """planner-demo's flags: the base of issue 21's ablation."""
+_V2PD = [*_V2PLANNER, *_DEMO]
+"""v2planner-demo's flags."""
+_ABLATION = {
+    "dueling": ["--dueling", "true"],
+    "nstep": ["--n-steps", "3"],
+    "curriculum": ["--curriculum", "true"],
+    "near": ["--near-obstacle-penalty", "-1.0"],
+}
+"""Issue 21's four pieces, each tried alone on top of planner-demo, then all together."""
+_ALL_FOUR = [flag for piece in _ABLATION.values() for flag in piece]
 
 PIECES = {
     "paper": [],
@@ -47,29 +64,18 @@ PIECES = {
     "v2best": ["--preset", "best", "--tier", "medium-v2"],
     "v2paper": ["--tier", "medium-v2"],
     # Issue 21: the planner preset (sub-goal, pooled scan, previous action, gamma 0.99, lr 3e-4,
-    # shaping, linear epsilon) on each version's tier mixture; v2 adds proprio and elevation.
-    # Checkpoints every 250 episodes: each holds the 200k-transition replay buffer (0.4-1.3 GB).
-    "planner": ["--preset", "planner", "--tier", "all-v1", "--checkpoint-every", "250"],
-    "v2planner": ["--preset", "planner", "--tier", "all-v2", "--checkpoint-every", "250", "--observations", "proprio", "elevation", "scan_pooled",
-                  "prev_action", "subgoal"],
+    # shaping, linear epsilon) on each version's tier mixture.
+    "planner": _PLANNER,
+    "v2planner": _V2PLANNER,
     "planner-demo": _PD,
-    "v2planner-demo": ["--preset", "planner", "--tier", "all-v2", "--checkpoint-every", "250", "--observations",
-                       "proprio", "elevation", "scan_pooled", "prev_action", "subgoal", "--demo-episodes", "200",
-                       "--demo-pretrain-updates", "5000"],
-    "planner-dueling": ["--preset", "planner", "--tier", "all-v1", "--checkpoint-every", "250", "--dueling", "true"],
-    "planner-curriculum": ["--preset", "planner", "--tier", "all-v1", "--checkpoint-every", "250", "--curriculum",
-                           "true"],
+    "v2planner-demo": _V2PD,
+    "planner-dueling": [*_PLANNER, *_ABLATION["dueling"]],
+    "planner-curriculum": [*_PLANNER, *_ABLATION["curriculum"]],
     # Issue 21's ablation: each piece alone on top of planner-demo (the best so far), then all four.
-    "pd-dueling": [*_PD, "--dueling", "true"],
-    "pd-nstep": [*_PD, "--n-steps", "3"],
-    "pd-curriculum": [*_PD, "--curriculum", "true"],
-    "pd-near": [*_PD, "--near-obstacle-penalty", "-1.0"],
-    "pd-all": [*_PD, "--dueling", "true", "--n-steps", "3", "--curriculum", "true", "--near-obstacle-penalty", "-1.0"],
+    **{f"pd-{name}": [*_PD, *piece] for name, piece in _ABLATION.items()},
+    "pd-all": [*_PD, *_ALL_FOUR],
     # The same four pieces on v2, on top of v2planner-demo.
-    "v2pd-all": ["--preset", "planner", "--tier", "all-v2", "--checkpoint-every", "250", "--observations",
-                 "proprio", "elevation", "scan_pooled", "prev_action", "subgoal", "--demo-episodes", "200",
-                 "--demo-pretrain-updates", "5000", "--dueling", "true", "--n-steps", "3", "--curriculum", "true",
-                 "--near-obstacle-penalty", "-1.0"],
+    "v2pd-all": [*_V2PD, *_ALL_FOUR],
     "combo": ["--double-dqn", "true", "--loss-function", "smooth_l1", "--grad-clip", "10", "--n-steps", "3",
               "--reward-scale", "0.01", "--frame-stack", "4"],
 }

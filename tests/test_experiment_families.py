@@ -1,0 +1,49 @@
+"""scripts/dqn_experiments.py: every run family is a command ``mjnav train`` accepts.
+
+The families are the ablation and the shipped candidates of issues 20 and 21; a family
+whose flags no longer parse (a renamed flag, a bad choice) would fail only hours into a
+launch, so each is parsed here and turned into the DQNConfig the trainer would use.
+"""
+import importlib.util
+from pathlib import Path
+
+import pytest
+
+from mjnav.cli import build_parser
+from mjnav.commands.train import _dqn_config
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _script():
+    spec = importlib.util.spec_from_file_location("dqn_experiments", ROOT / "scripts" / "dqn_experiments.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+EXPERIMENTS = _script()
+
+
+@pytest.mark.parametrize("family", sorted(EXPERIMENTS.PIECES))
+def test_every_family_parses_into_a_config(family, tmp_path):
+    flags = EXPERIMENTS.flags_of(f"{family}-s3")
+    args = build_parser().parse_args(["train", "--agent", "dqn", *flags, "--out", str(tmp_path / "run")])
+    config = _dqn_config(args)
+    assert config.seed == 3
+    assert config.tier == flags[flags.index("--tier") + 1]
+
+
+def test_the_pd_all_families_are_their_base_plus_the_four_pieces():
+    """pd-all and v2pd-all add the same four pieces to planner-demo and v2planner-demo."""
+    pieces = EXPERIMENTS.PIECES
+    for base, combined in (("planner-demo", "pd-all"), ("v2planner-demo", "v2pd-all")):
+        assert pieces[combined][:len(pieces[base])] == pieces[base]
+        assert pieces[combined][len(pieces[base]):] == pieces["pd-all"][len(pieces["planner-demo"]):]
+    v1 = _dqn_config(build_parser().parse_args(["train", "--agent", "dqn", *EXPERIMENTS.flags_of("pd-all-s0")]))
+    assert (v1.dueling, v1.n_steps, v1.curriculum, v1.near_obstacle_penalty) == (True, 3, True, -1.0)
+
+
+def test_a_bad_run_name_is_one_line():
+    with pytest.raises(SystemExit, match="run names look like"):
+        EXPERIMENTS.flags_of("no-such-family-s0")
