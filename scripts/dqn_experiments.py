@@ -74,6 +74,9 @@ PIECES = {
     # Issue 21's ablation: each piece alone on top of planner-demo (the best so far), then all four.
     **{f"pd-{name}": [*_PD, *piece] for name, piece in _ABLATION.items()},
     "pd-all": [*_PD, *_ALL_FOUR],
+    # pd-all's flags toward 2M frames (9000 episodes at pd-all's ~215 frames per episode),
+    # resumed from checkpoint/last.pt across sessions; best.pt is the best check so far.
+    "pd-all-long": [*_PD, *_ALL_FOUR, "--episodes", "9000"],
     # The same four pieces on v2, on top of v2planner-demo.
     "v2pd-all": [*_V2PD, *_ALL_FOUR],
     "combo": ["--double-dqn", "true", "--loss-function", "smooth_l1", "--grad-clip", "10", "--n-steps", "3",

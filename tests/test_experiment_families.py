@@ -47,3 +47,11 @@ def test_the_pd_all_families_are_their_base_plus_the_four_pieces():
 def test_a_bad_run_name_is_one_line():
     with pytest.raises(SystemExit, match="run names look like"):
         EXPERIMENTS.flags_of("no-such-family-s0")
+
+
+def test_the_long_family_is_pd_all_with_more_episodes():
+    """pd-all-long differs from pd-all in its episode count only."""
+    pieces = EXPERIMENTS.PIECES
+    assert pieces["pd-all-long"] == [*pieces["pd-all"], "--episodes", "9000"]
+    config = _dqn_config(build_parser().parse_args(["train", "--agent", "dqn", *EXPERIMENTS.flags_of("pd-all-long-s0")]))
+    assert config.episodes == 9000
