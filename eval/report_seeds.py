@@ -52,7 +52,9 @@ def families(sources: list[Source], groups: dict) -> dict:
         for i in indices:
             _one_agent(sources[i])
             inferred = infer_run(sources[i])
-            runs.append((inferred[1], inferred[2]) if inferred else (sources[i].shown, None))
+            # A grouped run is shown under its group's name, so one run read at two budgets
+            # (two groups, or a group beside its inferred family) gives two distinct rows.
+            runs.append((f"{name}-s{inferred[2]}", inferred[2]) if inferred else (sources[i].shown, None))
         out[name] = [(run, seed, i) for (run, seed), i in zip(runs, indices)]
     inferred_families: dict = {}
     for i, source in enumerate(sources):

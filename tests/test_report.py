@@ -154,8 +154,9 @@ def test_seeds_interval_is_across_seeds(tmp_path):
     assert means[1][0] == "planner-demo (seeds 0, 1, 2)"
     assert numbers(means[1][1]) == pytest.approx([*sr, *spl], abs=0.05)
     assert [r[0] for r in per_seed[1:]] == [f"planner-demo-s{s}" for s in range(3)]
-    grouped, _ = report([], "seeds", {"mine": files[:2]})
+    grouped, grouped_text = report([], "seeds", {"mine": files[:2]})
     assert grouped["versions"][0]["families"][0]["cells"]["low-v1"]["success_rate"]["mean"] == pytest.approx(75.5)
+    assert [r[0] for r in tables(grouped_text)[1][1:]] == ["mine-s0", "mine-s1"]  # a group's runs carry its name
 
 
 def test_seeds_need_a_family(tmp_path):
