@@ -10,6 +10,13 @@ episodes since each run's last checkpoint.
     python scripts/dqn_experiments.py run --runs paper-s0,double-s0 --parallel 2
     python scripts/dqn_experiments.py table            # markdown, validation only
     python scripts/dqn_experiments.py heldout --runs paper-s0,paper-s1,paper-s2   # once, at the end
+    python scripts/dqn_experiments.py archive --runs paper-s0 --archive results/issue21/runs   # commit it
+    python scripts/dqn_experiments.py restore --runs paper-s0 --archive results/issue21/runs  # a new machine
+
+``archive`` keeps what a run needs to go on when its folder is lost (a new checkout):
+its config, logs, ``best.pt`` and ``lean.pt`` (``last.pt`` without the replay buffer,
+1-2 MB); ``restore`` puts them back, and ``run`` then resumes from ``lean.pt``, the
+buffer refilling from empty (recorded in the run's history as ``lean_resumes``).
 
 Selection uses the validation sets only (each run's best.pt is its best mean
 validation SPL); the held-out sets are read by ``mjnav bench`` alone.
@@ -19,12 +26,15 @@ from __future__ import annotations
 
 import argparse
 import json
+import shutil
 import subprocess
 import sys
 import time
 from pathlib import Path
 
 import torch
+
+from mjnav.training.dqn.checkpoint import LEAN_NAME, run_checkpoint, write_lean
 
 _PLANNER = ["--preset", "planner", "--tier", "all-v1", "--checkpoint-every", "250"]
 """The planner preset on v1's tier mixture. Checkpoints every 250 episodes: each holds the
@@ -79,6 +89,9 @@ PIECES = {
     "pd-all-long": [*_PD, *_ALL_FOUR, "--episodes", "9000"],
     # The same four pieces on v2, on top of v2planner-demo.
     "v2pd-all": [*_V2PD, *_ALL_FOUR],
+    # v2pd-all with the training-only stuck penalty (issue 21's one reward option not yet
+    # run): -120 more at a stuck ending, so stuck costs twice a collision in training.
+    "v2pd-stuck": [*_V2PD, *_ALL_FOUR, "--stuck-penalty", "-120"],
     "combo": ["--double-dqn", "true", "--loss-function", "smooth_l1", "--grad-clip", "10", "--n-steps", "3",
               "--reward-scale", "0.01", "--frame-stack", "4"],
 }
@@ -99,7 +112,7 @@ def flags_of(name: str) -> list[str]:
 def command(root: Path, name: str, episodes: "int | None" = None) -> list[str]:
     out = root / name
     base = [str(Path(sys.executable).parent / "mjnav"), "train", "--agent", "dqn", "--no-progress"]
-    if (out / "checkpoint" / "last.pt").exists():
+    if run_checkpoint(out).exists():
         return base + ["--resume", str(out)]
     return base + flags_of(name) + (["--episodes", str(episodes)] if episodes else []) + ["--out", str(out)]
 
@@ -131,8 +144,8 @@ def table(root: Path, names: list[str], upto: "int | None" = None) -> str:
     mean over all checks (steadiness), counting only checks at or before ``upto``."""
     rows = ["| run | flags | best check: episode | low SR / SPL | medium SR / SPL | high SR / SPL | mean SPL "
             "| mean SPL over checks |", "|---|---|---|---|---|---|---|---|"]
-    for name in names or sorted(p.parent.parent.name for p in root.glob("*/checkpoint/last.pt")):
-        path = root / name / "checkpoint" / "last.pt"
+    for name in names or sorted({p.parent.parent.name for p in root.glob("*/checkpoint/*.pt")}):
+        path = run_checkpoint(root / name)
         if not path.exists():
             continue
         last = torch.load(path, map_location="cpu", weights_only=False)
@@ -150,15 +163,60 @@ def table(root: Path, names: list[str], upto: "int | None" = None) -> str:
     return "\n".join(rows)
 
 
-def heldout(root: Path, names: list[str], workers: int) -> str:
+_ARCHIVED = ("config.json", "summary.json", "log", f"checkpoint/{LEAN_NAME}", "checkpoint/best.pt")
+"""What ``archive`` keeps of a run (``heldout*.json`` too): everything but the replay
+buffer (``last.pt``) and the demonstrations (``demos.pt``, collected again from the seed)."""
+
+
+def archive(root: Path, names: list[str], dest: Path) -> list[Path]:
+    """Copy each run's lean checkpoint, config, logs and best.pt to ``dest/<run>``."""
+    written = []
+    for name in names:
+        run_dir, target = root / name, dest / name
+        if not (run_dir / "checkpoint" / "last.pt").is_file():
+            raise SystemExit(f"archive: {run_dir} has no checkpoint/last.pt")
+        write_lean(run_dir)
+        if target.exists():
+            shutil.rmtree(target)
+        for item in [*_ARCHIVED, *(p.name for p in run_dir.glob("heldout*.json"))]:
+            source = run_dir / item
+            if source.is_dir():
+                shutil.copytree(source, target / item)
+            elif source.is_file():
+                (target / item).parent.mkdir(parents=True, exist_ok=True)
+                shutil.copy2(source, target / item)
+        written.append(target)
+    return written
+
+
+def restore(root: Path, names: list[str], source: Path) -> list[Path]:
+    """Put archived runs back under ``root`` where their folders are missing."""
+    restored = []
+    for name in names:
+        run_dir = root / name
+        if run_checkpoint(run_dir).exists():
+            print(f"restore: {run_dir} already holds a checkpoint; left as it is")
+            continue
+        if not (source / name / "checkpoint" / LEAN_NAME).is_file():
+            raise SystemExit(f"restore: no archived run {source / name}")
+        shutil.copytree(source / name, run_dir, dirs_exist_ok=True)
+        restored.append(run_dir)
+    return restored
+
+
+def heldout(root: Path, names: list[str], workers: int, tag: str = "") -> str:
     """Score each run's best.pt once on the held-out sets (``mjnav bench --tier all``),
-    then tabulate per family the mean over seeds with a 95 % t interval across seeds."""
+    then tabulate per family the mean over seeds with a 95 % t interval across seeds.
+
+    The scores go to ``<run>/heldout.json``, or ``<run>/heldout-<tag>.json`` with a tag
+    (a second read of a run at a later budget, once its best.pt has changed); a read
+    already there is reused, never repeated."""
     from mjnav.eval.metrics import across_seeds
 
     mjnav = str(Path(sys.executable).parent / "mjnav")
     scores: dict[str, dict[str, list]] = {}
     for name in names:
-        out = root / name / "heldout.json"
+        out = root / name / (f"heldout-{tag}.json" if tag else "heldout.json")
         if not out.exists():
             agent = f"dqn@{root / name / 'checkpoint' / 'best.pt'}"
             tiers = "all" if name.startswith("v2") else "all-v1"
@@ -192,20 +250,30 @@ def heldout(root: Path, names: list[str], workers: int) -> str:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("action", choices=("run", "table", "flags", "heldout"))
+    parser.add_argument("action", choices=("run", "table", "flags", "heldout", "archive", "restore"))
     parser.add_argument("--workers", type=int, default=2, help="heldout: bench worker processes")
     parser.add_argument("--runs", default="", help="comma-separated run names, e.g. paper-s0,double-s0")
     parser.add_argument("--parallel", type=int, default=1)
     parser.add_argument("--root", default="runs/experiments")
     parser.add_argument("--episodes", type=int, default=None, help="episodes of new runs (default: the preset's)")
     parser.add_argument("--upto", type=int, default=None, help="table: only checks at or before this episode")
+    parser.add_argument("--tag", default="", help="heldout: name of this read (heldout-<tag>.json), e.g. 3000ep")
+    parser.add_argument("--archive", default="results/issue21/runs", help="archive/restore: the committed folder")
     args = parser.parse_args()
     root = Path(args.root)
     names = [n for n in args.runs.split(",") if n]
     if args.action == "run":
         run(root, names, args.parallel, args.episodes)
     elif args.action == "heldout":
-        print(heldout(root, names, args.workers))
+        if args.tag and not args.tag.replace("-", "").isalnum():
+            raise SystemExit(f"--tag is letters, digits and '-', got {args.tag!r}")
+        print(heldout(root, names, args.workers, args.tag))
+    elif args.action in ("archive", "restore"):
+        if not names:
+            raise SystemExit(f"{args.action}: name the runs with --runs")
+        done = (archive if args.action == "archive" else restore)(root, names, Path(args.archive))
+        for path in done:
+            print(f"{args.action}: {path}")
     elif args.action == "flags":
         for name in names:
             print(name, " ".join(flags_of(name)))

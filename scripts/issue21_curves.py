@@ -18,6 +18,8 @@ from pathlib import Path
 
 import torch
 
+from mjnav.training.dqn.checkpoint import run_checkpoint
+
 RESULTS = Path("results/issue21")
 
 
@@ -40,14 +42,14 @@ def reference(version: str, episodes: int = 50) -> Path:
 def _checks(run: Path) -> list[tuple[int, dict]]:
     """(frames, {tier: (SR, SPL)}) of each validation check of a run: from its checkpoint,
     or from its committed export when the run folder is gone."""
-    if not (run / "checkpoint" / "last.pt").is_file():
+    if not run_checkpoint(run).is_file():
         exported = RESULTS / f"validation_{run.name}.json"
         if not exported.is_file():
             raise SystemExit(f"no checkpoint under {run} and no export {exported}")
         doc = json.loads(exported.read_text())
         return [(int(c["frames"]), {t.split("-")[0]: (v["success_rate"], v["spl"]) for t, v in c["tiers"].items()})
                 for c in doc["validation_checks"]]
-    last = torch.load(run / "checkpoint" / "last.pt", map_location="cpu", weights_only=False)
+    last = torch.load(run_checkpoint(run), map_location="cpu", weights_only=False)
     frames = {int(row[0]): float(row[1]) for row in csv.reader(open(run / "log" / "dqn" / "scalars" / "frames.csv"))}
     out = []
     for check in last["history"]["validation"]:
@@ -63,7 +65,7 @@ def export(root: Path, names: list[str]) -> list[Path]:
     written = []
     for name in names:
         run = root / name
-        last = torch.load(run / "checkpoint" / "last.pt", map_location="cpu", weights_only=False)
+        last = torch.load(run_checkpoint(run), map_location="cpu", weights_only=False)
         frames = {int(r[0]): float(r[1]) for r in csv.reader(open(run / "log" / "dqn" / "scalars" / "frames.csv"))}
         checks = [{"episode": c["episode"], "frames": int(frames.get(c["episode"], 0)),
                    "tiers": {t: {"success_rate": sr, "spl": spl} for t, (sr, spl) in c["tiers"].items()}}

@@ -55,3 +55,33 @@ def test_the_long_family_is_pd_all_with_more_episodes():
     assert pieces["pd-all-long"] == [*pieces["pd-all"], "--episodes", "9000"]
     config = _dqn_config(build_parser().parse_args(["train", "--agent", "dqn", *EXPERIMENTS.flags_of("pd-all-long-s0")]))
     assert config.episodes == 9000
+
+
+def test_the_stuck_family_is_v2pd_all_with_the_stuck_penalty():
+    pieces = EXPERIMENTS.PIECES
+    assert pieces["v2pd-stuck"] == [*pieces["v2pd-all"], "--stuck-penalty", "-120"]
+    config = _dqn_config(build_parser().parse_args(["train", "--agent", "dqn", *EXPERIMENTS.flags_of("v2pd-stuck-s0")]))
+    assert config.stuck_penalty == -120.0 and config.tier == "all-v2"
+
+
+def test_archive_and_restore_carry_a_run_to_a_new_checkout(tmp_path):
+    """What a lost run folder leaves: the archive (committed) brings it back, resumable."""
+    from mjnav.training.dqn import DQNConfig, train
+
+    root, dest = tmp_path / "runs", tmp_path / "archive"
+    train(DQNConfig(episodes=2, tier="low", max_steps=10, num_envs=2, frames_per_batch=4, batch_size=4,
+                    learning_starts=0, checkpoint_every=50, eval_episodes=0, collector="sync", compile=False),
+          out_dir=root / "tiny-s0", progress=False)
+    (root / "tiny-s0" / "heldout-3000ep.json").write_text("{}")
+    (kept,) = EXPERIMENTS.archive(root, ["tiny-s0"], dest)
+    names = sorted(str(p.relative_to(kept)) for p in kept.rglob("*") if p.is_file())
+    assert "checkpoint/lean.pt" in names and "checkpoint/last.pt" not in names
+    assert {"config.json", "summary.json", "heldout-3000ep.json"} <= set(names)
+    assert any(n.startswith("log/") for n in names)
+    import shutil
+    shutil.rmtree(root / "tiny-s0")
+    assert EXPERIMENTS.restore(root, ["tiny-s0"], dest) == [root / "tiny-s0"]
+    assert EXPERIMENTS.command(root, "tiny-s0")[-2:] == ["--resume", str(root / "tiny-s0")]
+    assert EXPERIMENTS.restore(root, ["tiny-s0"], dest) == []  # a run already there is left alone
+    with pytest.raises(SystemExit, match="no archived run"):
+        EXPERIMENTS.restore(root, ["other-s0"], dest)

@@ -10,8 +10,10 @@ import sys
 import time
 
 import pytest
+import torch
 
 from mjnav.cli import main
+from mjnav.errors import MjnavError
 from mjnav.training.dqn import DQNConfig, load_checkpoint, read_scalar_log, train
 
 TINY = dict(tier="low", max_steps=10, num_envs=2, frames_per_batch=4, batch_size=4, learning_starts=0,
@@ -187,3 +189,36 @@ def test_out_on_a_folder_of_someone_elses_files_is_refused(tmp_path, capsys):
     assert main(["train", *FLAGS, "--out", str(tmp_path / "mine")]) == 2
     assert "not empty and holds no run" in _one_line_error(capsys)
     assert sorted(p.name for p in (tmp_path / "mine").iterdir()) == ["notes.txt"]
+
+
+def test_a_run_resumes_from_its_lean_checkpoint_alone(tmp_path):
+    # lean.pt is last.pt without the replay buffer: what a run keeps when its folder is
+    # lost (committed, 1-2 MB). Resumed from it, the buffer refills before learning.
+    import shutil
+
+    from mjnav.training.dqn.checkpoint import LEAN_NAME, write_lean
+
+    cfg = DQNConfig(episodes=2, **{**TINY, "learning_starts": 8})
+    full = train(cfg, out_dir=tmp_path / "full", progress=False)
+    lean = write_lean(full)
+    assert lean == full / "checkpoint" / LEAN_NAME
+    last_data, lean_data = load_checkpoint(full / "checkpoint" / "last.pt"), load_checkpoint(lean)
+    assert lean_data["buffer"] is None and last_data["buffer"] is not None
+    assert lean.stat().st_size < (full / "checkpoint" / "last.pt").stat().st_size
+    assert lean_data["counters"] == last_data["counters"]
+    assert all(torch.equal(lean_data["loss"][k], last_data["loss"][k]) for k in last_data["loss"])
+    kept = tmp_path / "kept"  # what survives: config.json, the logs and lean.pt
+    (kept / "checkpoint").mkdir(parents=True)
+    shutil.copy(full / "config.json", kept / "config.json")
+    shutil.copytree(full / "log", kept / "log")
+    shutil.copy(lean, kept / "checkpoint" / LEAN_NAME)
+    with pytest.raises(MjnavError, match="already holds a run"):
+        train(cfg, out_dir=kept, progress=False)
+    assert main(["train", "--resume", str(kept), "--episodes", "4", "--no-progress"]) == 0
+    train(resume=full, episodes=4, progress=False)
+    resumed, uninterrupted = (load_checkpoint(r / "checkpoint" / "last.pt") for r in (kept, full))
+    assert resumed["counters"]["episodes"] == uninterrupted["counters"]["episodes"] == 4
+    assert resumed["history"]["lean_resumes"] == [2] and "lean_resumes" not in uninterrupted["history"]
+    # The refilled buffer holds only the frames since the resume, and learning waited for it.
+    assert resumed["counters"]["updates"] < uninterrupted["counters"]["updates"]
+    assert [step for step, _ in read_scalar_log(kept, "return")] == [1, 2, 3, 4]

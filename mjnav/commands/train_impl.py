@@ -16,7 +16,7 @@ from mjnav.io import check_output_dir
 from mjnav.sim.tiers import TIERS
 from mjnav.training import qlearning
 from mjnav.training.dqn import load_checkpoint
-from mjnav.training.dqn.checkpoint import check_counters
+from mjnav.training.dqn.checkpoint import check_counters, run_checkpoint
 from mjnav.training.dqn import train as train_dqn
 from mjnav.training.dqn.publish import publish_weights
 
@@ -69,7 +69,7 @@ def _check_resume_flags(args) -> None:
     """A resumed run keeps its own agent, tier and seed: refuse flags that contradict them."""
     if args.agent != "dqn":
         raise MjnavError("--resume continues a DQN run; drop --agent or pass --agent dqn")
-    last = Path(args.resume) / "checkpoint" / "last.pt"
+    last = run_checkpoint(args.resume)
     if not last.exists() and (Path(args.resume) / "config.json").is_file():
         return  # a run that never checkpointed starts again from its config.json (open_run)
     ckpt = load_checkpoint(last)
@@ -88,7 +88,7 @@ def _maybe_publish(args, run_dir) -> int:
     """With ``--publish``, ship the finished run's policy; a run stopped early is not shipped."""
     if not args.publish:
         return 0
-    counters = load_checkpoint(run_dir / "checkpoint" / "last.pt")
+    counters = load_checkpoint(run_checkpoint(run_dir))
     episodes, target = counters["counters"]["episodes"], counters["config"]["episodes"]
     if episodes < target:
         print(f"not published: the run has {episodes} of {target} episodes; resume it with --publish",

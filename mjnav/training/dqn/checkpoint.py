@@ -6,6 +6,13 @@ updater's counter, the replay buffer, torch's RNG state, every training world's
 random state and the history of returns and validations. ``checkpoint/best.pt``
 holds the policy weights with the best mean validation SPL, in the shipped-weights
 format of :mod:`mjnav.agents.dqn`.
+
+``checkpoint/lean.pt`` (:func:`write_lean`) is ``last.pt`` without its replay buffer:
+about 1-2 MB instead of 0.4-1.3 GB, small enough to commit, so that a run survives the
+loss of its folder. A run resumed from it (only where ``last.pt`` is missing) refills
+its buffer from empty before it learns again, so it is no longer bit-identical to an
+uninterrupted run; its history records the episode of each such resume
+(``lean_resumes``).
 """
 
 from __future__ import annotations
@@ -33,6 +40,32 @@ from mjnav.training.dqn.factories import DQNParts
 
 CHECKPOINT_FORMAT = "mjnav-dqn-checkpoint-v1"
 """``format`` of a trainer checkpoint (``checkpoint/last.pt``)."""
+
+
+LEAN_NAME = "lean.pt"
+"""The replay-free checkpoint beside ``last.pt``."""
+
+
+def run_checkpoint(run_dir: "str | Path") -> Path:
+    """The checkpoint a resume of ``run_dir`` reads: ``last.pt``, or ``lean.pt`` where
+    only that is left (``last.pt``'s path when neither exists, for the error)."""
+    folder = Path(run_dir) / "checkpoint"
+    last, lean = folder / "last.pt", folder / LEAN_NAME
+    return lean if not last.exists() and lean.is_file() else last
+
+
+def is_lean(data: dict) -> bool:
+    """Whether a checkpoint payload is a lean one (no replay buffer)."""
+    return data.get("buffer") is None
+
+
+def write_lean(run_dir: "str | Path") -> Path:
+    """Write ``checkpoint/lean.pt``: the run's ``last.pt`` without its replay buffer."""
+    path = Path(run_dir) / "checkpoint" / "last.pt"
+    data = load_checkpoint(path)
+    check_counters(path, data)
+    data["buffer"] = None
+    return save_atomic(data, path.with_name(LEAN_NAME))
 
 
 def _new_history() -> dict:
@@ -153,7 +186,8 @@ def restore_trainer_state(data: dict, parts: DQNParts) -> Progress:
     try:
         parts.loss.load_state_dict(data["loss"])
         parts.optimizer.load_state_dict(data["optimizer"])
-        parts.buffer.load_state_dict(data["buffer"])
+        if not is_lean(data):
+            parts.buffer.load_state_dict(data["buffer"])
         counters = data["counters"]
         progress = Progress(episodes=int(counters["episodes"]), frames=int(counters["frames"]),
                             updates=int(counters["updates"]), update_credit=float(counters["update_credit"]),
@@ -191,7 +225,8 @@ def open_run(cfg: "DQNConfig | None", out_dir, resume, episodes: "int | None") -
         for folder in (run_dir, run_dir / "checkpoint"):  # left by a kill -9 during a write
             if folder.is_dir():
                 remove_stale_temp_files(folder)
-        if not (run_dir / "checkpoint" / "last.pt").exists() and (run_dir / "config.json").is_file():
+        path = run_checkpoint(run_dir)
+        if not path.exists() and (run_dir / "config.json").is_file():
             # A run that stopped before its first checkpoint: start it again from its config.
             cfg = _saved_config(run_dir)
             for name in ("log", "summary.json"):
@@ -199,8 +234,8 @@ def open_run(cfg: "DQNConfig | None", out_dir, resume, episodes: "int | None") -
             if episodes is not None:
                 cfg = dataclasses.replace(cfg, episodes=int(episodes))
             return run_dir, cfg.validate(), None
-        ckpt = load_checkpoint(run_dir / "checkpoint" / "last.pt")
-        check_counters(run_dir / "checkpoint" / "last.pt", ckpt)
+        ckpt = load_checkpoint(path)
+        check_counters(path, ckpt)
         cfg = DQNConfig.from_dict(ckpt["config"])
         if episodes is not None:
             cfg = dataclasses.replace(cfg, episodes=int(episodes))
@@ -209,7 +244,7 @@ def open_run(cfg: "DQNConfig | None", out_dir, resume, episodes: "int | None") -
     run_dir = Path(out_dir) if out_dir is not None else Path("runs") / f"dqn-{cfg.tier}-seed{cfg.seed}"
     if run_dir.is_dir():
         lock_run(run_dir)
-    if (run_dir / "checkpoint" / "last.pt").exists():
+    if run_checkpoint(run_dir).exists():
         raise MjnavError(f"{run_dir} already holds a run; pass --resume {run_dir} to continue it "
                          "or choose another --out")
     leftovers = [name for name in ("config.json", "log", "summary.json") if (run_dir / name).exists()]

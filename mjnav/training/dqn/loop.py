@@ -5,6 +5,7 @@ A run directory holds::
     config.json              the DQNConfig of the run
     log/dqn/scalars/*.csv    one row per episode (step = episode number) and per validation
     checkpoint/last.pt       everything needed to resume (atomic writes)
+    checkpoint/lean.pt       last.pt without the replay buffer, where one was written (checkpoint.write_lean)
     checkpoint/best.pt       policy weights with the best mean validation SPL
     curve.png                episode returns, moving average, validation SR/SPL per tier
     summary.json             counters and wall-time shares of the last call
@@ -14,6 +15,7 @@ from __future__ import annotations
 
 import json
 import math
+import sys
 import time
 from pathlib import Path
 
@@ -27,8 +29,8 @@ from mjnav.errors import MjnavError
 from mjnav.io import write_bytes_atomic
 from mjnav.sim.tiers import get_tier
 from mjnav.training.dqn.bookkeeping import EpisodeCounter
-from mjnav.training.dqn.checkpoint import (Progress, open_run, policy_weights, restore_trainer_state, save_atomic,
-                                           trainer_state)
+from mjnav.training.dqn.checkpoint import (LEAN_NAME, Progress, is_lean, open_run, policy_weights,
+                                           restore_trainer_state, save_atomic, trainer_state)
 from mjnav.training.dqn.config import DQNConfig, epsilon_after, validation_tiers, world_tiers
 from mjnav.training.dqn.curriculum import next_stage
 from mjnav.training.dqn.curves import plot_curve
@@ -70,6 +72,11 @@ def train(cfg: DQNConfig | None = None, out_dir: "str | Path | None" = None, res
         state = restore_trainer_state(ckpt, parts)
         torch_rng = ckpt["torch_rng"]
         truncate_scalar_logs(run_dir / "log", state.episodes)
+        if is_lean(ckpt):
+            state.history.setdefault("lean_resumes", []).append(state.episodes)
+            print(f"dqn: resuming {run_dir} from {LEAN_NAME} at episode {state.episodes}: its replay buffer "
+                  f"refills from empty, so the run is no longer bit-identical to an uninterrupted one",
+                  file=sys.stderr)
         del ckpt  # the replay buffer's copy is large
     if cfg.demo_episodes > 0:
         demos, demo_summary = load_or_collect(cfg, parts.preprocessing, run_dir, progress)

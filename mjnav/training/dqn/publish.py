@@ -21,7 +21,7 @@ from mjnav import provenance
 from mjnav.agents.dqn import WEIGHTS_DIR, WEIGHTS_FORMAT, weights_manifest
 from mjnav.io import write_bytes_atomic
 from mjnav.sim.tiers import TIERS, resolve_tier
-from mjnav.training.dqn.checkpoint import load_checkpoint, save_atomic
+from mjnav.training.dqn.checkpoint import load_checkpoint, run_checkpoint, save_atomic
 from mjnav.training.dqn.config import DQNConfig, world_tiers
 
 
@@ -39,7 +39,7 @@ def publish_weights(run_dir: "str | Path", command: str, note: str = "", dest_di
     Returns the manifest's path."""
     run_dir, dest_dir = Path(run_dir), Path(dest_dir)
     version_manifest = weights_manifest("v1", row)  # checks the row before anything is written
-    last = load_checkpoint(run_dir / "checkpoint" / "last.pt")
+    last = load_checkpoint(run_checkpoint(run_dir))
     best = load_checkpoint(run_dir / "checkpoint" / "best.pt", expected_format=WEIGHTS_FORMAT)
     cfg = DQNConfig.from_dict(last["config"])
     counters = last["counters"]
