@@ -204,7 +204,8 @@ def test_smoke_training_through_cli(tmp_path):
     assert _steps(run_dir) == list(range(1, 9))
     frames = training.read_scalar_log(run_dir, "frames")[-1][1]
     assert frames >= 100
-    for name in ("success", "collision", "epsilon", "spl", "val_low_sr", "val_low_spl"):
+    for name in ("success", "collision", "epsilon", "spl", "val_low_sr", "val_low_spl", "val_low_stuck",
+                 "val_low_collision", "val_low_tipped"):
         assert (run_dir / "log" / "dqn" / "scalars" / f"{name}.csv").is_file(), name
     eps = [v for _, v in training.read_scalar_log(run_dir, "epsilon")]
     assert eps[0] == 1.0 and eps[-1] < 1.0
@@ -213,6 +214,8 @@ def test_smoke_training_through_cli(tmp_path):
     assert (run_dir / "curve.png").stat().st_size > 1000
     ckpt = training.load_checkpoint(run_dir / "checkpoint" / "last.pt")
     assert ckpt["counters"]["episodes"] == 8 and len(ckpt["buffer"]) > 0
+    for check in ckpt["history"]["validation"]:  # each check's outcome counts cover its episodes
+        assert sum(check["outcomes"]["low"].values()) == ckpt["config"]["eval_episodes"]
     # The best-SPL weights load as a policy.
     policy = dqn.policy_from_weights(run_dir / "checkpoint" / "best.pt")
     assert policy(TensorDict({"observation": torch.zeros(12)}, batch_size=[]))["action"].shape == ()

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+from collections import Counter
 
 import matplotlib
 import pytest
@@ -99,6 +100,11 @@ def test_validator_scores_like_the_benchmark():
     env = make_env("low", seed=0, world_seeds=validation_seeds("low", 1), perception=blocks)
     records = [run_episode(env, policy_module.load_policy("low"), "dqn")]
     assert results == {"low": (success_rate(records) / 100.0, spl(records))}
+    validator = Validator(["low"], 2, blocks)
+    validator.run(actor)
+    env = make_env("low", seed=0, world_seeds=validation_seeds("low", 2), perception=blocks)
+    more = [run_episode(env, policy_module.load_policy("low"), "dqn") for _ in range(2)]
+    assert validator.outcomes == {"low": dict(Counter(r.outcome for r in more))}
 
 
 def test_tiny_run_is_reproducible_and_resumes(tmp_path):

@@ -239,10 +239,13 @@ def _check_finite(parts: DQNParts, state: Progress, run_dir: Path) -> None:
 def _validate(validator, cfg, parts, state, logger, run_dir: Path, postfix: dict) -> None:
     """Validate, log SR/SPL per tier, and keep the weights of the best mean SPL in ``best.pt``."""
     results = validator.run(with_frame_stack(parts.actor, cfg.frame_stack, cfg.observations))
-    state.history["validation"].append({"episode": state.episodes, "tiers": results})
+    state.history["validation"].append({"episode": state.episodes, "tiers": results,
+                                        "outcomes": dict(validator.outcomes)})
     for tier, (sr, tier_spl) in results.items():
         logger.log_scalar(f"val_{tier}_sr", sr, step=state.episodes)
         logger.log_scalar(f"val_{tier}_spl", tier_spl, step=state.episodes)
+        for outcome in ("collision", "stuck", "tipped"):  # counts over the tier's validation episodes
+            logger.log_scalar(f"val_{tier}_{outcome}", validator.outcomes[tier].get(outcome, 0), step=state.episodes)
         postfix[f"{tier[0]}SPL"] = f"{tier_spl:.2f}"
     mean_spl = float(np.mean([tier_spl for _, tier_spl in results.values()])) if results else 0.0
     if results and mean_spl > state.best_spl:

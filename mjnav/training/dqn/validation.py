@@ -10,6 +10,8 @@ exactly as the benchmark scores them.
 
 from __future__ import annotations
 
+from collections import Counter
+
 from mjnav.envs.dm import make_env
 from mjnav.eval.episodes import load_episode_set
 from mjnav.eval.metrics import spl, success_rate
@@ -23,6 +25,8 @@ class Validator:
         """One env per tier over its first ``episodes`` validation worlds (fingerprints
         checked), with the optional observation blocks the policy reads."""
         self.episodes = episodes
+        self.outcomes: dict[str, dict[str, int]] = {}
+        """{tier: {outcome: episodes}} of the last :meth:`run` (success, collision, stuck, ...)."""
         self.sets = {tier: load_episode_set(tier, episodes, split="validation") for tier in tiers}
         # world_seeds cycle, so every round replays the same worlds.
         self._envs = {tier: make_env(tier, seed=0, world_seeds=list(s.seeds), perception=observations)
@@ -38,6 +42,7 @@ class Validator:
                 records = [run_episode(env, actor, "dqn") for _ in range(self.episodes)]
                 # The training log keeps SR as a fraction, on SPL's 0-1 scale; metrics gives percent.
                 results[tier] = (success_rate(records) / 100.0, spl(records))
+                self.outcomes[tier] = dict(Counter(r.outcome for r in records))
             return results
         finally:
             actor.train(was_training)
