@@ -4,6 +4,7 @@ frames for a set of DQN runs, beside A*'s score on the same validation episodes.
     python scripts/issue21_curves.py reference --version v1     # A* on the validation sets, once
     python scripts/issue21_curves.py plot --runs planner-s0,planner-demo-s0 --version v1 --out results/issue21/curves-v1.png
     python scripts/issue21_curves.py export --runs planner-s0,planner-demo-s0   # results/issue21/validation_<run>.json
+    python scripts/issue21_curves.py outcomes --version v2 --agents astar,dqn,s0=dqn@runs/issue21/v2pd-stuck-s0/checkpoint/best.pt
 
 The reference is written to ``results/issue21/astar_validation_<version>.json``. The
 held-out sets play no part here: these are the validation checks that pick ``best.pt``.
@@ -114,9 +115,52 @@ def plot(root: Path, names: list[str], version: str, out: Path) -> Path:
     return out
 
 
+def _tier_outcomes(job: tuple[str, str, int]) -> tuple[str, float, float, dict]:
+    from mjnav.agents.contract import agent_observations
+    from mjnav.agents.registry import load_agent
+    from mjnav.training.dqn.validation import Validator
+
+    agent, tier, episodes = job
+    policy = load_agent(agent, tier)
+    validator = Validator([tier], episodes, agent_observations(policy, agent))
+    ((sr, spl),) = validator.run(policy).values()
+    return tier, sr, spl, dict(validator.outcomes[tier])
+
+
+def outcomes(version: str, agents: list[str], episodes: int = 50, workers: int = 2) -> Path:
+    """SR, SPL and the outcome counts (collision, stuck, tipped, timeout) of each agent on the
+    first ``episodes`` of each validation set: ``label=agent`` or a bench agent name
+    (``dqn@best.pt`` for a run's weights). Validation only; the held-out sets are not read."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    from mjnav.sim.tiers import tier_names
+
+    labelled = [item.partition("=")[::2] if "=" in item else (item, item) for item in agents]
+    jobs = [(agent, tier, episodes) for _, agent in labelled for tier in tier_names(None if version == "v2" else version)]
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        done = list(pool.map(_tier_outcomes, jobs))
+    per_tier = len(done) // len(labelled)
+    doc = {"split": "validation", "episodes_per_tier": episodes, "agents": {}}
+    for i, (label, agent) in enumerate(labelled):
+        doc["agents"][label] = {"agent": agent, "tiers": {
+            tier.split("-")[0]: {"success_rate": sr, "spl": spl, "outcomes": counts}
+            for tier, sr, spl, counts in done[i * per_tier:(i + 1) * per_tier]}}
+    out = RESULTS / f"validation_outcomes_{version}.json"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(doc, indent=2) + "\n")
+    for label, entry in doc["agents"].items():
+        cells = [f"{t}: SR {v['success_rate']:.2f} SPL {v['spl']:.3f} stuck {v['outcomes'].get('stuck', 0)} "
+                 f"collision {v['outcomes'].get('collision', 0)}" for t, v in entry["tiers"].items()]
+        print(f"{label:>16} | " + " | ".join(cells))
+    return out
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("action", choices=("reference", "plot", "export"))
+    parser.add_argument("action", choices=("reference", "plot", "export", "outcomes"))
+    parser.add_argument("--agents", default="", help="outcomes: comma-separated [label=]agent")
+    parser.add_argument("--workers", type=int, default=2, help="outcomes: processes")
+    parser.add_argument("--episodes", type=int, default=50, help="outcomes: validation episodes per tier")
     parser.add_argument("--version", default="v1", choices=("v1", "v2"))
     parser.add_argument("--runs", default="")
     parser.add_argument("--root", default="runs/issue21")
@@ -124,6 +168,11 @@ def main() -> None:
     args = parser.parse_args()
     if args.action == "reference":
         print(reference(args.version))
+    elif args.action == "outcomes":
+        agents = [a for a in args.agents.split(",") if a]
+        if not agents:
+            raise SystemExit("outcomes: name the agents with --agents")
+        print(outcomes(args.version, agents, args.episodes, args.workers))
     elif args.action == "export":
         for path in export(Path(args.root), [n for n in args.runs.split(",") if n]):
             print(path)
