@@ -127,7 +127,7 @@ def _tier_outcomes(job: tuple[str, str, int]) -> tuple[str, float, float, dict]:
     return tier, sr, spl, dict(validator.outcomes[tier])
 
 
-def outcomes(version: str, agents: list[str], episodes: int = 50, workers: int = 2) -> Path:
+def outcomes(version: str, agents: list[str], episodes: int = 50, workers: int = 2, out: "Path | None" = None) -> Path:
     """SR, SPL and the outcome counts (collision, stuck, tipped, timeout) of each agent on the
     first ``episodes`` of each validation set: ``label=agent`` or a bench agent name
     (``dqn@best.pt`` for a run's weights). Validation only; the held-out sets are not read."""
@@ -145,7 +145,7 @@ def outcomes(version: str, agents: list[str], episodes: int = 50, workers: int =
         doc["agents"][label] = {"agent": agent, "tiers": {
             tier.split("-")[0]: {"success_rate": sr, "spl": spl, "outcomes": counts}
             for tier, sr, spl, counts in done[i * per_tier:(i + 1) * per_tier]}}
-    out = RESULTS / f"validation_outcomes_{version}.json"
+    out = Path(out or RESULTS / f"validation_outcomes_{version}.json")
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(doc, indent=2) + "\n")
     for label, entry in doc["agents"].items():
@@ -172,7 +172,7 @@ def main() -> None:
         agents = [a for a in args.agents.split(",") if a]
         if not agents:
             raise SystemExit("outcomes: name the agents with --agents")
-        print(outcomes(args.version, agents, args.episodes, args.workers))
+        print(outcomes(args.version, agents, args.episodes, args.workers, args.out))
     elif args.action == "export":
         for path in export(Path(args.root), [n for n in args.runs.split(",") if n]):
             print(path)
