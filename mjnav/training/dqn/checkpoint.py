@@ -56,7 +56,7 @@ def run_checkpoint(run_dir: "str | Path") -> Path:
 
 def is_lean(data: dict) -> bool:
     """Whether a checkpoint payload is a lean one (no replay buffer)."""
-    return data.get("buffer") is None
+    return "buffer" in data and data["buffer"] is None  # a missing key is damage, not leanness
 
 
 def write_lean(run_dir: "str | Path") -> Path:
