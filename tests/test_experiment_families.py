@@ -85,3 +85,24 @@ def test_archive_and_restore_carry_a_run_to_a_new_checkout(tmp_path):
     assert EXPERIMENTS.restore(root, ["tiny-s0"], dest) == []  # a run already there is left alone
     with pytest.raises(SystemExit, match="no archived run"):
         EXPERIMENTS.restore(root, ["other-s0"], dest)
+
+
+def test_heldout_tag_names_a_second_read_and_never_repeats_one(tmp_path, monkeypatch):
+    import json
+
+    calls = []
+
+    def fake_bench(cmd, **kwargs):  # what mjnav bench --json writes, one agent per tier
+        calls.append(cmd)
+        out = cmd[cmd.index("--json") + 1]
+        tiers = {f"{t}-v2": {"agents": {"dqn": {"success_rate": 50.0, "spl": 0.5}}} for t in ("low", "medium", "high")}
+        open(out, "w").write(json.dumps({"tiers": tiers}))
+
+    monkeypatch.setattr(EXPERIMENTS.subprocess, "run", fake_bench)
+    (tmp_path / "v2x-s0").mkdir()
+    (tmp_path / "v2x-s0" / "heldout.json").write_text(json.dumps({"tiers": {}}))  # the first read
+    table = EXPERIMENTS.heldout(tmp_path, ["v2x-s0"], workers=1, tag="3000ep")
+    assert (tmp_path / "v2x-s0" / "heldout-3000ep.json").is_file() and len(calls) == 1
+    assert "50.0 / 0.50" in table
+    EXPERIMENTS.heldout(tmp_path, ["v2x-s0"], workers=1, tag="3000ep")
+    assert len(calls) == 1, "a read already made is reused"
