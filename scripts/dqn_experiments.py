@@ -190,7 +190,7 @@ def archive(root: Path, names: list[str], dest: Path) -> list[Path]:
 
 
 def restore(root: Path, names: list[str], source: Path) -> list[Path]:
-    """Put archived runs back under ``root`` where their folders are missing."""
+    """Put archived runs back under ``root`` where they hold no checkpoint."""
     restored = []
     for name in names:
         run_dir = root / name
