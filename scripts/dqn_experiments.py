@@ -15,7 +15,7 @@ episodes since each run's last checkpoint.
 
 ``archive`` keeps what a run needs to go on when its folder is lost (a new checkout):
 its config, logs, ``best.pt`` and ``lean.pt`` (``last.pt`` without the replay buffer,
-1-2 MB); ``restore`` puts them back, and ``run`` then resumes from ``lean.pt``, the
+0.8-1.8 MB); ``restore`` puts them back, and ``run`` then resumes from ``lean.pt``, the
 buffer refilling from empty (recorded in the run's history as ``lean_resumes``).
 
 Selection uses the validation sets only (each run's best.pt is its best mean

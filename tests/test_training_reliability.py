@@ -193,7 +193,7 @@ def test_out_on_a_folder_of_someone_elses_files_is_refused(tmp_path, capsys):
 
 def test_a_run_resumes_from_its_lean_checkpoint_alone(tmp_path):
     # lean.pt is last.pt without the replay buffer: what a run keeps when its folder is
-    # lost (committed, 1-2 MB). Resumed from it, the buffer refills before learning.
+    # lost (committed, 0.8-1.8 MB). Resumed from it, the buffer refills before learning.
     import shutil
 
     from mjnav.training.dqn.checkpoint import LEAN_NAME, write_lean

@@ -8,7 +8,7 @@ holds the policy weights with the best mean validation SPL, in the shipped-weigh
 format of :mod:`mjnav.agents.dqn`.
 
 ``checkpoint/lean.pt`` (:func:`write_lean`) is ``last.pt`` without its replay buffer:
-about 1-2 MB instead of 0.4-1.3 GB, small enough to commit, so that a run survives the
+about 0.8-1.8 MB instead of 0.4-1.3 GB, small enough to commit, so that a run survives the
 loss of its folder. A run resumed from it (only where ``last.pt`` is missing) refills
 its buffer from empty before it learns again, so it is no longer bit-identical to an
 uninterrupted run; its history records the episode of each such resume
