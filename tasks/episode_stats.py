@@ -63,6 +63,13 @@ class EpisodeStats:
             self._anchor_step = self._steps
         return self._steps - self._anchor_step >= self._stuck_steps
 
+    @property
+    def still_steps(self) -> int:
+        """Control steps since the robot last left a disc of ``stuck_distance`` (the clock of
+        the stuck check: the episode ends stuck when it reaches the window); 0 where the
+        check is off (v1 tiers)."""
+        return self._steps - self._anchor_step if self._stuck_steps else 0
+
     def as_dict(self) -> dict:
         """The statistics so far (see the module docstring)."""
         return {"max_roll_deg": math.degrees(self._max_roll), "max_pitch_deg": math.degrees(self._max_pitch),

@@ -94,7 +94,7 @@ class Navigate(composer.Task):
         self.outcome: str | None = None
         # Ground friction follows the world's surface map (v2 tiers; see before_step).
         self._surface_friction = spec.features.any and not spec.flat_terrain
-        self._stats = EpisodeStats(spec)
+        self.stats = EpisodeStats(spec)  # the stuck clock: TorchRL env reads still_steps
 
     # ---- composer plumbing -------------------------------------------------
     @property
@@ -139,7 +139,7 @@ class Navigate(composer.Task):
     def episode_stats(self) -> dict:
         """Physics statistics of the episode so far: ``max_roll_deg``, ``max_pitch_deg``,
         ``wheel_slip`` (m/s) and ``energy_j`` (see ``mjnav.tasks.episode_stats``)."""
-        return self._stats.as_dict()
+        return self.stats.as_dict()
 
     def action_spec(self, physics):
         return specs.DiscreteArray(num_values=N_ACTIONS, dtype=np.int64, name="action")
@@ -222,7 +222,7 @@ class Navigate(composer.Task):
         w0, a0 = int(self._wheel_dofs[0]), int(self._actuator_ids[0])
         self._wheel_qvel = data.qvel[w0:w0 + 2]
         self._motor_force = data.actuator_force[a0:a0 + 2]
-        self._stats.reset(x, y)
+        self.stats.reset(x, y)
         # Squared planar distance beyond which a candidate geom is out of every beam's
         # reach: the LiDAR range plus the geom's bounding radius (slots are resized
         # per episode, so this is computed after ``apply_world``).
@@ -277,7 +277,7 @@ class Navigate(composer.Task):
             self._mover_pos_view[...] = self._mover_traj[self._substep]
 
     def after_substep(self, physics, random_state):
-        self._stats.substep(self._motor_force, self._wheel_qvel)
+        self.stats.substep(self._motor_force, self._wheel_qvel)
         # Checked every substep, so that a brief brush with a mover is not missed,
         # whenever the last scan put an obstacle within reach of this control step.
         if self._contact_check_needed and not self._collided and self._data.ncon:
@@ -291,7 +291,7 @@ class Navigate(composer.Task):
         xy = self._obs["pose"][:2]
         self._path_length += float(math.hypot(xy[0] - self._prev_xy[0], xy[1] - self._prev_xy[1]))
         self._prev_xy = xy.copy()
-        stuck = self._stats.step(float(xy[0]), float(xy[1]), self._roll, self._pitch, self._forward_speed,
+        stuck = self.stats.step(float(xy[0]), float(xy[1]), self._roll, self._pitch, self._forward_speed,
                                  self._yaw_rate, self._wheel_qvel)
         tipped = max(abs(self._roll), abs(self._pitch)) > spec.tip_limit
         success = self._goal_distance < spec.goal_radius

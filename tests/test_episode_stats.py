@@ -94,6 +94,50 @@ def test_stuck_ends_a_v2_episode_and_is_counted():
     assert row[-7:-4] == ["0", "0", "1"]  # timeouts, tip-overs, stuck
 
 
+def test_still_steps_is_the_stuck_checks_clock():
+    """``still_steps`` counts control steps since the robot last left the stuck disc: it
+    rises by one a step while the robot stands, drops to 0 when it drives out of the
+    disc, reaches the window at the stuck ending and stays 0 where there is no check."""
+    from mjnav.tasks.episode_stats import EpisodeStats
+
+    spec = get_tier("low-v2")
+    window = round(spec.stuck_time_s / spec.control_dt)
+    stats = EpisodeStats(spec)
+    stats.reset(0.0, 0.0)
+    wheels = np.zeros(2)
+    seen = []
+    for k in range(5):
+        stats.step(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, wheels)
+        seen.append(stats.still_steps)
+    assert seen == [1, 2, 3, 4, 5]
+    stats.step(spec.stuck_distance * 0.9, 0.0, 0.0, 0.0, 0.0, 0.0, wheels)  # inside the disc
+    assert stats.still_steps == 6
+    stats.step(spec.stuck_distance * 1.1, 0.0, 0.0, 0.0, 0.0, 0.0, wheels)  # out of it: a new anchor
+    assert stats.still_steps == 0
+    stuck = [stats.step(spec.stuck_distance * 1.1, 0.0, 0.0, 0.0, 0.0, 0.0, wheels) for _ in range(window)]
+    assert stuck.index(True) == window - 1 and stats.still_steps == window
+    v1 = EpisodeStats(get_tier("low-v1"))
+    v1.reset(0.0, 0.0)
+    for _ in range(5):
+        v1.step(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, wheels)
+    assert v1.still_steps == 0
+
+
+def test_the_torchrl_env_reports_still_steps():
+    from mjnav.envs.torchrl_env import make_torchrl_env
+
+    env = make_torchrl_env("low-v2", seed=0, **EMPTY)
+    td = env.rollout(6, policy=constant(STOP))
+    # 0 at the reset; standing still, one more each step.
+    assert td["still_steps"].reshape(-1).tolist() == [0.0, 1.0, 2.0, 3.0, 4.0, 5.0]
+    assert td["next", "still_steps"].reshape(-1).tolist() == [1.0, 2.0, 3.0, 4.0, 5.0, 6.0]
+    env.close()
+    v1 = make_torchrl_env("low-v1", seed=0, **EMPTY)
+    td = v1.rollout(4, policy=constant(STOP))
+    assert td["next", "still_steps"].reshape(-1).tolist() == [0.0] * 4
+    v1.close()
+
+
 class _Set:
     """The episode-set fields ``results_document`` reads."""
 

@@ -64,6 +64,28 @@ def test_progress_near_obstacle_and_stuck_options():
     assert out[:, 0].tolist() == pytest.approx([-0.5, -1.5, -170.0])
 
 
+def test_stall_penalty_applies_from_stall_after_on():
+    t = TrainingReward(gamma=0.99, stall_penalty=-2.0, stall_after=20)
+    n = 4
+    zeros, no = torch.zeros(n, 1), torch.zeros(n, 1, dtype=torch.bool)
+    still = _col(0.0, 19.0, 20.0, 57.0)
+    out = t.shaped(_col(-0.5, -0.5, -0.5, -0.5), zeros, zeros, no, zeros, torch.ones(n, 8), no, still)
+    assert out[:, 0].tolist() == pytest.approx([-0.5, -0.5, -2.5, -2.5])
+    # Off by default: the clock is then not needed at all.
+    assert TrainingReward(gamma=0.99).shaped(_col(1.0), _col(0.0), _col(0.0), _col(False, dtype=torch.bool),
+                                             _col(0.0), torch.ones(1, 8), _col(False, dtype=torch.bool)).item() == 1.0
+
+
+def test_training_env_charges_the_stall_penalty_on_v2():
+    cfg = DQNConfig(**{**SMALL, "tier": "low-v2"}, stall_penalty=-3.0, stall_after=4).validate()
+    env = make_training_env(("low-v2",), 0, cfg)
+    td = env.rollout(10, policy=lambda td: td.set("action", torch.tensor(3)))  # stop: the clock runs
+    nxt = td["next"]
+    charged = (nxt["still_steps"] >= 4).float() * -3.0
+    assert charged.sum().item() == pytest.approx(-3.0 * 7)  # steps 4..10
+    torch.testing.assert_close(nxt["reward"], nxt[TASK_REWARD_KEY] + charged)
+
+
 def test_training_env_keeps_the_task_reward():
     cfg = DQNConfig(**SMALL, observations=("subgoal",), shaping_scale=1.0, progress_term=False).validate()
     env = make_training_env(("low-v1",), 0, cfg)
@@ -154,6 +176,8 @@ def test_demo_batches_mix_in_the_fraction():
     ("eps_schedule", "cosine", "eps_schedule must be one of"),
     ("shaping_scale", -1.0, "shaping_scale >= 0"),
     ("near_obstacle_penalty", 1.0, "near_obstacle_penalty <= 0"),
+    ("stall_penalty", 0.5, "stall_penalty <= 0"),
+    ("stall_after", 0, "stall_after must be > 0"),
     ("demo_fraction", 1.0, "0 < demo_fraction < 1"),
     ("observations", ("xray",), "unknown perception block"),
     ("dueling", "yes", "dueling must be true or false"),

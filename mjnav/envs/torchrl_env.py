@@ -22,6 +22,9 @@ Keys (shapes per world; a batched env prepends ``num_envs``):
                                        sum to reward
   path_length          float32 (1,)    P_i so far this episode, m
   shortest_path_length float32 (1,)    L_i of the current world, m
+  still_steps          float32 (1,)    control steps since the robot last moved
+                                       ``stuck_distance`` away: the stuck check's clock
+                                       (v2 tiers; always 0 on v1)
 Optional perception blocks (``perception=("proprio", "elevation")``; absent by default),
 batched like ``observation``; see ``mjnav.tasks.perception``:
   proprio              float32 (6,)    roll, pitch, their rates, wheel speeds (normalised)
@@ -101,7 +104,7 @@ class NavigationEnv(EnvBase):
             lidar=Bounded(0.0, spec.lidar.max_range, shape=(*bs, beams), dtype=torch.float32),
             **{name: flag() for name in OUTCOME_FLAGS},
             reward_terms=Composite({name: scalar() for name in REWARD_TERMS}, shape=bs),
-            path_length=scalar(), shortest_path_length=scalar(),
+            path_length=scalar(), shortest_path_length=scalar(), still_steps=scalar(),
             **{key: Bounded(*block_bounds[key], shape=(*bs, *shape), dtype=torch.float32)
                for key, shape in self._block_shapes.items()},
             shape=bs,
@@ -116,7 +119,7 @@ class NavigationEnv(EnvBase):
         self._blocks = {key: np.zeros((n, *shape), np.float32) for key, shape in self._block_shapes.items()}
         self._flags = np.zeros((n, len(OUTCOME_FLAGS)), bool)
         self._terms = np.zeros((n, len(REWARD_TERMS)), np.float32)
-        self._lengths = np.zeros((n, 2), np.float32)
+        self._lengths = np.zeros((n, 3), np.float32)  # path, shortest path, still steps
         self._reward = np.zeros((n, 1), np.float32)
         self._done = np.zeros((n, 3), bool)  # done, terminated, truncated
         self._was_reset = np.zeros(n, bool)  # a world stepped before its first reset has no episode
@@ -146,7 +149,7 @@ class NavigationEnv(EnvBase):
         self._lidar[i] = obs["lidar"]
         for key, buffer in self._blocks.items():
             buffer[i] = obs[key]
-        self._lengths[i] = (task.path_length, task.world.shortest_path_length)
+        self._lengths[i] = (task.path_length, task.world.shortest_path_length, task.stats.still_steps)
         if stepped:
             outcome = task.outcome
             self._flags[i] = [outcome == name for name in OUTCOME_FLAGS]
@@ -176,6 +179,7 @@ class NavigationEnv(EnvBase):
             "reward_terms": TensorDict({k: terms[..., j:j + 1] for j, k in enumerate(REWARD_TERMS)},
                                        batch_size=shape),
             "path_length": lengths[..., 0:1], "shortest_path_length": lengths[..., 1:2],
+            "still_steps": lengths[..., 2:3],
             **{key: t(buffer) for key, buffer in self._blocks.items()},
             "done": done[..., 0:1], "terminated": done[..., 1:2], "truncated": done[..., 2:3],
         }

@@ -119,6 +119,12 @@ class DQNConfig:
     """Range (m) below which near_obstacle_penalty applies (not in Table 1)."""
     stuck_penalty: float = 0.0
     """Training-only reward added when an episode ends stuck (v2; a negative number; 0 = off; not in Table 1)."""
+    stall_penalty: float = 0.0
+    """Training-only reward added at every step once the robot has stayed stall_after control steps within
+    the stuck check's disc, i.e. before the episode ends stuck (v2; a negative number; 0 = off; not in Table 1)."""
+    stall_after: int = 20
+    """Control steps within the stuck check's disc before stall_penalty applies (v2's stuck window is 100;
+    not in Table 1)."""
     demo_episodes: int = 0
     """A* demonstration episodes collected before training into a second replay buffer (DQfD, Hester et al.
     2018); 0 = none (not in Table 1)."""
@@ -171,7 +177,8 @@ class DQNConfig:
         from mjnav.training.dqn.shaping import SHAPINGS  # torch, torchrl: not at --help time
 
         positive = ("episodes", "max_steps", "batch_size", "buffer_size", "target_update_interval",
-                    "num_envs", "frames_per_batch", "checkpoint_every", "eval_every", "n_steps", "frame_stack")
+                    "num_envs", "frames_per_batch", "checkpoint_every", "eval_every", "n_steps", "frame_stack",
+                    "stall_after")
         for name in positive:
             if getattr(self, name) <= 0:
                 raise MjnavError(f"{name} must be > 0, got {getattr(self, name)}")
@@ -217,15 +224,16 @@ class DQNConfig:
         if self.eps_schedule not in EPS_SCHEDULES:
             raise MjnavError(f"eps_schedule must be one of {', '.join(EPS_SCHEDULES)}, got {self.eps_schedule!r}")
         for name in ("shaping_scale", "near_obstacle_penalty", "near_obstacle_distance", "stuck_penalty",
-                     "demo_fraction", "margin", "margin_weight"):
+                     "stall_penalty", "demo_fraction", "margin", "margin_weight"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
                 raise MjnavError(f"{name} must be a finite number, got {value!r}")
         if not (self.shaping_scale >= 0 and self.near_obstacle_penalty <= 0 and self.stuck_penalty <= 0
-                and self.near_obstacle_distance > 0 and 0 < self.demo_fraction < 1 and self.margin >= 0
-                and self.margin_weight >= 0):
+                and self.stall_penalty <= 0 and self.near_obstacle_distance > 0 and 0 < self.demo_fraction < 1
+                and self.margin >= 0 and self.margin_weight >= 0):
             raise MjnavError("need shaping_scale >= 0, near_obstacle_penalty <= 0, stuck_penalty <= 0, "
-                             "near_obstacle_distance > 0, 0 < demo_fraction < 1, margin >= 0, margin_weight >= 0")
+                             "stall_penalty <= 0, near_obstacle_distance > 0, 0 < demo_fraction < 1, margin >= 0, "
+                             "margin_weight >= 0")
         if self.eps_frames <= 0 or self.demo_episodes < 0 or self.demo_pretrain_updates < 0:
             raise MjnavError(f"need eps_frames > 0, demo_episodes >= 0 and demo_pretrain_updates >= 0, got "
                              f"{self.eps_frames}, {self.demo_episodes}, {self.demo_pretrain_updates}")

@@ -22,7 +22,12 @@ reward an agent was trained on. The transform keeps the task's reward under
     its net geodesic progress, discounted);
 * minus the task's progress term (``progress_term=False``), which is not potential-based;
 * a penalty at every step whose nearest LiDAR sector reads under a distance;
-* a penalty when an episode ends stuck.
+* a penalty when an episode ends stuck;
+* a penalty at every step from the ``stall_after``-th on that the robot has spent
+  within the stuck check's disc (the env's ``still_steps``: control steps since it
+  last moved ``stuck_distance`` away; v2 tiers). It comes while the robot is still
+  stalled, where the stuck penalty comes only at the end of the window (100 steps on
+  v2), discounted to about a third by then at gamma 0.99.
 """
 
 from __future__ import annotations
@@ -43,7 +48,7 @@ TASK_REWARD_KEY = "task_reward"
 def reward_options_active(cfg) -> bool:
     """Whether ``cfg`` changes the training reward at all."""
     return (cfg.shaping_scale > 0 or not cfg.progress_term or cfg.near_obstacle_penalty != 0
-            or cfg.stuck_penalty != 0)
+            or cfg.stuck_penalty != 0 or cfg.stall_penalty != 0)
 
 
 class TrainingReward(Transform):
@@ -51,7 +56,8 @@ class TrainingReward(Transform):
 
     def __init__(self, gamma: float, shaping_scale: float = 0.0, progress_term: bool = True,
                  near_obstacle_penalty: float = 0.0, near_obstacle_distance: float = 0.5,
-                 stuck_penalty: float = 0.0, max_range: float = 6.0, shaping: str = "ng"):
+                 stuck_penalty: float = 0.0, max_range: float = 6.0, shaping: str = "ng",
+                 stall_penalty: float = 0.0, stall_after: int = 20):
         super().__init__(in_keys=["reward"], out_keys=["reward"])
         if shaping not in SHAPINGS:
             raise ValueError(f"shaping must be one of {SHAPINGS}, got {shaping!r}")
@@ -60,15 +66,19 @@ class TrainingReward(Transform):
         self.near_obstacle_penalty = float(near_obstacle_penalty)
         self.near_fraction = float(near_obstacle_distance) / float(max_range)
         self.stuck_penalty = float(stuck_penalty)
+        self.stall_penalty, self.stall_after = float(stall_penalty), int(stall_after)
 
     @classmethod
     def from_config(cls, cfg, max_range: float) -> "TrainingReward":
         """The transform of a DQNConfig."""
         return cls(cfg.gamma, cfg.shaping_scale, cfg.progress_term, cfg.near_obstacle_penalty,
-                   cfg.near_obstacle_distance, cfg.stuck_penalty, max_range, cfg.shaping)
+                   cfg.near_obstacle_distance, cfg.stuck_penalty, max_range, cfg.shaping,
+                   cfg.stall_penalty, cfg.stall_after)
 
-    def shaped(self, reward, geodesic, next_geodesic, terminated, progress, next_sectors, stuck):
-        """The training reward from the step's tensors (each (..., 1) but the sectors (..., 8))."""
+    def shaped(self, reward, geodesic, next_geodesic, terminated, progress, next_sectors, stuck,
+               next_still=None):
+        """The training reward from the step's tensors (each (..., 1) but the sectors (..., 8));
+        ``next_still`` (the step's ``still_steps``) is needed only with a stall penalty."""
         out = reward.clone()
         if self.shaping_scale > 0 and self.shaping == "progress":
             out = out + self.shaping_scale * (geodesic - next_geodesic)
@@ -84,6 +94,8 @@ class TrainingReward(Transform):
             out = out + self.near_obstacle_penalty * near.to(out.dtype)
         if self.stuck_penalty:
             out = out + self.stuck_penalty * stuck.to(out.dtype)
+        if self.stall_penalty:
+            out = out + self.stall_penalty * (next_still >= self.stall_after).to(out.dtype)
         return out
 
     def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:
@@ -95,7 +107,7 @@ class TrainingReward(Transform):
         next_tensordict.set("reward", self.shaped(
             reward, geodesic, next_geodesic, next_tensordict.get("terminated"),
             next_tensordict.get(("reward_terms", "progress")), next_tensordict.get("observation")[..., STATE_SECTORS],
-            next_tensordict.get("stuck")))
+            next_tensordict.get("stuck"), next_tensordict.get("still_steps", zeros)))
         return next_tensordict
 
     def _reset(self, tensordict: TensorDictBase, tensordict_reset: TensorDictBase) -> TensorDictBase:
