@@ -138,6 +138,19 @@ def test_the_torchrl_env_reports_still_steps():
     v1.close()
 
 
+def test_the_gymnasium_info_reports_still_steps():
+    import gymnasium as gym
+
+    import mjnav.envs.gym_env  # noqa: F401
+
+    env = gym.make("mjnav/Navigate-low-v2", max_steps=20, **EMPTY)
+    _, info = env.reset(seed=3)
+    assert info["still_steps"] == 0
+    seen = [env.step(STOP)[4]["still_steps"] for _ in range(3)]
+    assert seen == [1, 2, 3]
+    env.close()
+
+
 class _Set:
     """The episode-set fields ``results_document`` reads."""
 

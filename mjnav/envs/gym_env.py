@@ -14,8 +14,8 @@ Observation: a Dict of ``state`` (Box(-1, 1, (12,)), the task's state vector) an
 forward, 1 left, 2 right, 3 stop. ``terminated`` on goal, collision, tip-over or
 (v2 tiers) no progress, ``truncated`` at the step limit. ``info`` carries ``outcome``,
 ``reward_terms`` (the named terms, ``mjnav.tasks.spaces.REWARD_TERMS``; they sum to
-the reward), ``path_length``, ``shortest_path_length``, ``world_seed``, ``pose`` and
-``goal``.
+the reward), ``path_length``, ``shortest_path_length``, ``still_steps`` (the stuck
+check's clock, as in the TorchRL env), ``world_seed``, ``pose`` and ``goal``.
 
 Optional perception blocks, e.g. ``gymnasium.make(id, perception=("proprio",
 "elevation"))``, add ``proprio`` (Box (6,)) and ``elevation`` (Box (121,)) entries to
@@ -81,6 +81,7 @@ class NavigateEnv(gym.Env):
             "reward_terms": dict(task.reward_terms),
             "path_length": float(task.path_length),
             "shortest_path_length": float(world.shortest_path_length),
+            "still_steps": int(task.stats.still_steps),
             "world_seed": int(world.seed),
             "pose": np.asarray(timestep.observation["pose"], np.float64),
             "goal": np.asarray(timestep.observation["goal"], np.float64),
