@@ -92,9 +92,10 @@ PIECES = {
     # v2pd-all with the training-only stuck penalty (issue 21's one reward option not yet
     # run): -120 more at a stuck ending, so stuck costs twice a collision in training.
     "v2pd-stuck": [*_V2PD, *_ALL_FOUR, "--stuck-penalty", "-120"],
-    # v2pd-all with the per-step stall penalty instead: -1 a step from the 20th step within
-    # the stuck disc on (the stuck ending comes at the 100th), while the robot is stalled.
-    "v2pd-stall": [*_V2PD, *_ALL_FOUR, "--stall-penalty", "-1", "--stall-after", "20"],
+    # v2pd-all with the per-step stall penalty instead: -1 a step from the 30th step within
+    # the stuck disc on (the stuck ending comes at the 100th), while the robot is stalled;
+    # a 180-degree turn on the spot (26 steps at 1.2 rad/s) stays free.
+    "v2pd-stall": [*_V2PD, *_ALL_FOUR, "--stall-penalty", "-1", "--stall-after", "30"],
     "combo": ["--double-dqn", "true", "--loss-function", "smooth_l1", "--grad-clip", "10", "--n-steps", "3",
               "--reward-scale", "0.01", "--frame-stack", "4"],
 }

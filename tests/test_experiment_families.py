@@ -66,9 +66,9 @@ def test_the_stuck_family_is_v2pd_all_with_the_stuck_penalty():
 
 def test_the_stall_family_is_v2pd_all_with_the_stall_penalty():
     pieces = EXPERIMENTS.PIECES
-    assert pieces["v2pd-stall"] == [*pieces["v2pd-all"], "--stall-penalty", "-1", "--stall-after", "20"]
+    assert pieces["v2pd-stall"] == [*pieces["v2pd-all"], "--stall-penalty", "-1", "--stall-after", "30"]
     config = _dqn_config(build_parser().parse_args(["train", "--agent", "dqn", *EXPERIMENTS.flags_of("v2pd-stall-s0")]))
-    assert (config.stall_penalty, config.stall_after, config.stuck_penalty, config.tier) == (-1.0, 20, 0.0, "all-v2")
+    assert (config.stall_penalty, config.stall_after, config.stuck_penalty, config.tier) == (-1.0, 30, 0.0, "all-v2")
 
 
 def test_archive_and_restore_carry_a_run_to_a_new_checkout(tmp_path):

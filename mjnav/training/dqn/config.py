@@ -122,9 +122,9 @@ class DQNConfig:
     stall_penalty: float = 0.0
     """Training-only reward added at every step once the robot has stayed stall_after control steps within
     the stuck check's disc, i.e. before the episode ends stuck (v2; a negative number; 0 = off; not in Table 1)."""
-    stall_after: int = 20
-    """Control steps within the stuck check's disc before stall_penalty applies (v2's stuck window is 100;
-    not in Table 1)."""
+    stall_after: int = 30
+    """Control steps within the stuck check's disc before stall_penalty applies (v2's stuck window is 100; a
+    180-degree turn on the spot takes 26; not in Table 1)."""
     demo_episodes: int = 0
     """A* demonstration episodes collected before training into a second replay buffer (DQfD, Hester et al.
     2018); 0 = none (not in Table 1)."""

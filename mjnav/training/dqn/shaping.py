@@ -57,7 +57,7 @@ class TrainingReward(Transform):
     def __init__(self, gamma: float, shaping_scale: float = 0.0, progress_term: bool = True,
                  near_obstacle_penalty: float = 0.0, near_obstacle_distance: float = 0.5,
                  stuck_penalty: float = 0.0, max_range: float = 6.0, shaping: str = "ng",
-                 stall_penalty: float = 0.0, stall_after: int = 20):
+                 stall_penalty: float = 0.0, stall_after: int = 30):
         super().__init__(in_keys=["reward"], out_keys=["reward"])
         if shaping not in SHAPINGS:
             raise ValueError(f"shaping must be one of {SHAPINGS}, got {shaping!r}")
