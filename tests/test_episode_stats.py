@@ -106,7 +106,7 @@ def test_still_steps_is_the_stuck_checks_clock():
     stats.reset(0.0, 0.0)
     wheels = np.zeros(2)
     seen = []
-    for k in range(5):
+    for _ in range(5):
         stats.step(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, wheels)
         seen.append(stats.still_steps)
     assert seen == [1, 2, 3, 4, 5]
