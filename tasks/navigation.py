@@ -94,7 +94,7 @@ class Navigate(composer.Task):
         self.outcome: str | None = None
         # Ground friction follows the world's surface map (v2 tiers; see before_step).
         self._surface_friction = spec.features.any and not spec.flat_terrain
-        self.stats = EpisodeStats(spec)  # the stuck clock: TorchRL env reads still_steps
+        self.stats = EpisodeStats(spec)  # public: the TorchRL and Gymnasium envs read its still_steps
 
     # ---- composer plumbing -------------------------------------------------
     @property
