@@ -96,6 +96,10 @@ PIECES = {
     # the stuck disc on (the stuck ending comes at the 100th), while the robot is stalled;
     # a 180-degree turn on the spot (26 steps at 1.2 rad/s) stays free.
     "v2pd-stall": [*_V2PD, *_ALL_FOUR, "--stall-penalty", "-1", "--stall-after", "30"],
+    # pd-all with the scan_rate block beside the planner preset's three: each pooled bin's range
+    # rate from the LiDAR (yaw change taken out), aimed at high-v1's losses, which on the first
+    # 50 validation worlds are all collisions with movers (the shipped dqn's 13, A*'s 11).
+    "pd-all-rate": [*_PD, *_ALL_FOUR, "--observations", "subgoal", "scan_pooled", "prev_action", "scan_rate"],
     "combo": ["--double-dqn", "true", "--loss-function", "smooth_l1", "--grad-clip", "10", "--n-steps", "3",
               "--reward-scale", "0.01", "--frame-stack", "4"],
 }

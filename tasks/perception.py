@@ -25,6 +25,16 @@ Agents that should perceive the terrain ask for extra blocks by name:
 ``scan_pooled`` float32 (2N,)  the full scan pooled into N = ``POOL_BINS`` equal angular bins,
                             bin k centred on 360 k / N degrees CCW from ahead: [0:N] the
                             bins' minima, [N:2N] their means, both / max range.
+``scan_rate`` float32 (N,)  how fast each ``scan_pooled`` bin's minimum range changes: (minimum
+                            now - minimum ``SCAN_RATE_STEPS`` control steps ago) / that time,
+                            in m/s / ``SCAN_RATE_SCALE``, clipped to [-1, 1] (- = closing in).
+                            The older scan is first rotated by the robot's yaw change (whole
+                            beams), so a bin compares the same world direction and turning on
+                            the spot reads 0 against still obstacles; driving forward reads
+                            about -speed ahead. It is the robot's own LiDAR, differenced: a
+                            mover's approach in one reading, where ``scan_pooled`` changes by
+                            one 5 cm quantum per step. 0 at a reset; the first steps
+                            difference against the reset's scan.
 ``prev_action`` float32 (4,) one-hot of the action taken at the last step (``stop`` at a reset).
 ``subgoal``   float32 (4,)  a waypoint 2 m ahead on the shortest path to the goal over the
                             static map A* plans on, and the geodesic distance to the goal
@@ -43,6 +53,7 @@ heights), so that the TorchRL specs and Gymnasium spaces built from
 from __future__ import annotations
 
 import math
+from collections import deque
 from typing import Sequence
 
 import numpy as np
@@ -52,8 +63,10 @@ from mjnav.sim.tiers import TierSpec
 from mjnav.tasks.spaces import N_ACTIONS
 from mjnav.tasks.subgoal import GEODESIC_LIMIT, SUBGOAL_SIZE, SubgoalGuide
 
-PERCEPTION_OPTIONS = ("proprio", "elevation", "scan_pooled", "prev_action", "subgoal", "geodesic", "pose", "goal")
-"""The optional observation blocks, by name."""
+PERCEPTION_OPTIONS = ("proprio", "elevation", "scan_pooled", "prev_action", "subgoal", "geodesic", "pose", "goal",
+                      "scan_rate")
+"""The optional observation blocks, by name, in the order a network input concatenates them
+(``scan_rate`` came last, so earlier weights files keep their input layout)."""
 PROPRIO_SIZE = 6
 """Entries of the ``proprio`` block."""
 ELEVATION_GRID = 11
@@ -71,6 +84,12 @@ full forward speed (the actuators' control range is 1.6); only a tumbling robot
 reaches it (mjnav choice)."""
 POOL_BINS = 24
 """Angular bins of the ``scan_pooled`` block (mjnav choice: 15 degrees each)."""
+SCAN_RATE_STEPS = 3
+"""``scan_rate`` differences against the scan this many control steps ago (0.3 s at 10 Hz:
+the readings' 5 cm quantum then resolves about 0.17 m/s; mjnav choice)."""
+SCAN_RATE_SCALE = 2.0
+"""m/s that ``scan_rate`` reads as 1: above the robot's full forward speed (1 m/s) plus the
+fastest mover (0.8 m/s), the quickest a still obstacle or a mover closes in."""
 ELEVATION_MARGIN = 0.5
 """Slack (m) of the ``elevation`` bound beyond the tier's terrain span (mjnav choice)."""
 
@@ -122,6 +141,12 @@ class Perception:
                 raise MjnavError(f"scan_pooled needs a beam count divisible by {POOL_BINS}, got {spec.lidar.beams}")
             self.shapes["scan_pooled"] = (2 * POOL_BINS,)
             self.bounds["scan_pooled"] = (0.0, 1.0)
+        if "scan_rate" in self.options:
+            if spec.lidar.beams % POOL_BINS:
+                raise MjnavError(f"scan_rate needs a beam count divisible by {POOL_BINS}, got {spec.lidar.beams}")
+            self.shapes["scan_rate"] = (POOL_BINS,)
+            self.bounds["scan_rate"] = (-1.0, 1.0)
+        self._scans: "deque[tuple[np.ndarray, float]]" = deque(maxlen=SCAN_RATE_STEPS + 1)
         if "prev_action" in self.options:
             self.shapes["prev_action"] = (N_ACTIONS,)
             self.bounds["prev_action"] = (0.0, 1.0)
@@ -162,6 +187,7 @@ class Perception:
         """A new episode on ``world`` (the sub-goal's distance field is computed here)."""
         if self._guide is not None:
             self._guide.reset(world)
+        self._scans.clear()
 
     def geodesic(self, x: float, y: float) -> float:
         """Geodesic distance (m) from (x, y) to the goal; needs ``subgoal`` or ``geodesic``."""
@@ -173,11 +199,10 @@ class Perception:
         out = {}
         spec = self.spec
         if "scan_pooled" in self.options:
-            beams = np.asarray(scan, np.float32)
-            per_bin = beams.size // POOL_BINS
-            # Bin 0 centred ahead: beams -per_bin/2 .. +per_bin/2 (rolled so bin k is contiguous).
-            bins = np.roll(beams, per_bin // 2).reshape(POOL_BINS, per_bin) / np.float32(spec.lidar.max_range)
+            bins = _bins(np.asarray(scan, np.float32)) / np.float32(spec.lidar.max_range)
             out["scan_pooled"] = np.concatenate([bins.min(axis=1), bins.mean(axis=1)]).astype(np.float32)
+        if "scan_rate" in self.options:
+            out["scan_rate"] = self._scan_rate(np.asarray(scan, np.float32), yaw)
         if "prev_action" in self.options:
             one_hot = np.zeros(N_ACTIONS, np.float32)
             one_hot[prev_action] = 1.0
@@ -204,3 +229,24 @@ class Perception:
             limit = self.elevation_limit
             out["elevation"] = np.clip(elevation, -limit, limit, out=elevation)
         return out
+
+    def _scan_rate(self, beams: np.ndarray, yaw: float) -> np.ndarray:
+        self._scans.append((beams.copy(), yaw))
+        old, old_yaw = self._scans[0]
+        steps = len(self._scans) - 1
+        if steps == 0:
+            return np.zeros(POOL_BINS, np.float32)
+        # Beam i points i * 360 / beams degrees CCW from ahead: after a CCW yaw change of
+        # d beams, what the old scan saw at beam i + d is now at beam i.
+        turn = math.remainder(yaw - old_yaw, 2 * math.pi)
+        aligned = np.roll(old, -int(round(turn / (2 * math.pi) * beams.size)))
+        change = _bins(beams).min(axis=1) - _bins(aligned).min(axis=1)
+        rate = change / np.float32(steps * self.spec.control_dt * SCAN_RATE_SCALE)
+        return np.clip(rate, -1.0, 1.0).astype(np.float32)
+
+
+def _bins(beams: np.ndarray) -> np.ndarray:
+    """(POOL_BINS, beams / POOL_BINS) view of a scan, bin 0 centred ahead: beams -per_bin/2 ..
+    +per_bin/2 (rolled so bin k is contiguous)."""
+    per_bin = beams.size // POOL_BINS
+    return np.roll(beams, per_bin // 2).reshape(POOL_BINS, per_bin)
