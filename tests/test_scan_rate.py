@@ -77,3 +77,17 @@ def test_turning_in_a_mover_free_world_mostly_reads_zero():
     turning = ts.observation["scan_rate"]
     assert np.all(np.abs(turning) <= 1.0)
     assert np.mean(turning == 0.0) > 0.7  # turning on the spot: still obstacles mostly read 0
+
+
+def test_the_block_is_the_same_bit_for_bit_from_the_same_seed():
+    def run():
+        env = mjnav.make_env("high-v1", seed=7, perception=("scan_rate",), max_steps=15)
+        out = [env.reset().observation["scan_rate"].copy()]
+        for action in [0, 0, LEFT, 0, 0, 2, 0, 0, 0, 0]:
+            out.append(env.step(action).observation["scan_rate"].copy())
+        out.append(env.reset().observation["scan_rate"].copy())  # the next episode starts at 0
+        return np.stack(out)
+
+    first, second = run(), run()
+    assert first.tobytes() == second.tobytes()
+    assert first[1:-1].any() and not first[-1].any()
