@@ -30,8 +30,9 @@ Agents that should perceive the terrain ask for extra blocks by name:
                             in m/s / ``SCAN_RATE_SCALE``, clipped to [-1, 1] (- = closing in).
                             The older scan is first rotated by the robot's yaw change (whole
                             beams), so a bin compares the same world direction and turning on
-                            the spot reads 0 against still obstacles; driving forward reads
-                            about -speed ahead. It is the robot's own LiDAR, differenced: a
+                            the spot reads 0 against still obstacles; driving at v m/s reads
+                            about -v cos(b) / SCAN_RATE_SCALE for a still obstacle at bearing
+                            b. It is the robot's own LiDAR, differenced: a
                             mover's approach in one reading, where ``scan_pooled`` changes by
                             one 5 cm quantum per step. 0 at a reset; the first steps
                             difference against the reset's scan.
