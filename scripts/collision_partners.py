@@ -45,21 +45,24 @@ def partners(agent: str, tier: str, episodes: int) -> dict:
             return
         data = env.physics.data
         x, y, yaw = (float(v) for v in timestep.observation["pose"])
+        ending = {"world_seed": int(task.world.seed), "step": int(task.step_count),
+                  # A brush within a substep may be over by the step's end: no contact left to name.
+                  "partner": "gone by the step's end", "side": None, "bearing_deg": None,
+                  "last_action": ACTION_NAMES[int(timestep.observation["prev_action"].argmax())]
+                  if "prev_action" in timestep.observation else None}
         for contact in data.contact[:data.ncon]:
             hit = next((g for g in (int(contact.geom1), int(contact.geom2)) if g in kind), None)
             if hit is not None:
                 px, py = float(contact.pos[0]), float(contact.pos[1])
                 bearing = math.degrees(math.remainder(math.atan2(py - y, px - x) - yaw, 2 * math.pi))
-                endings.append({"world_seed": int(task.world.seed), "step": int(task.step_count),
-                                "partner": kind[hit], "side": _side(bearing), "bearing_deg": round(bearing, 1),
-                                "last_action": ACTION_NAMES[int(timestep.observation["prev_action"].argmax())]
-                                if "prev_action" in timestep.observation else None})
+                ending.update(partner=kind[hit], side=_side(bearing), bearing_deg=round(bearing, 1))
                 break
+        endings.append(ending)
 
     outcomes = Counter(run_episode(env, policy, agent, on_step=on_step).outcome for _ in seeds)
     return {"outcomes": dict(outcomes), "collisions": endings,
             "by_partner": dict(Counter(e["partner"] for e in endings)),
-            "by_side": dict(Counter(e["side"] for e in endings))}
+            "by_side": dict(Counter(e["side"] for e in endings if e["side"]))}
 
 
 def main() -> None:
