@@ -18,6 +18,7 @@ from pathlib import Path
 from mjnav.agents.contract import agent_observations
 from mjnav.agents.registry import load_agent
 from mjnav.envs.dm import make_env
+from mjnav.errors import MjnavError
 from mjnav.eval.episodes import load_episode_set
 from mjnav.eval.rollout import run_episode
 from mjnav.tasks.spaces import ACTION_NAMES
@@ -74,7 +75,10 @@ def main() -> None:
     args = parser.parse_args()
     doc = {"split": "validation", "tier": args.tier, "episodes": args.episodes, "agents": {}}
     for agent in args.agents.split(","):
-        doc["agents"][agent] = result = partners(agent, args.tier, args.episodes)
+        try:
+            doc["agents"][agent] = result = partners(agent, args.tier, args.episodes)
+        except MjnavError as e:  # an unknown agent or tier, a bad episode count: one line, exit 1
+            raise SystemExit(f"collision_partners: {e}") from None
         print(f"{agent:>12} {args.tier}: {result['outcomes']} collisions by partner {result['by_partner']}, "
               f"by side {result['by_side']}")
     out = Path(args.out or f"results/issue21/collision_partners_{args.tier}.json")
