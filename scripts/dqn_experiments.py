@@ -100,6 +100,10 @@ PIECES = {
     # rate from the LiDAR (yaw change taken out), aimed at high-v1's losses, which on the first
     # 50 validation worlds are all collisions with movers (the shipped dqn's 13, A*'s 11).
     "pd-all-rate": [*_PD, *_ALL_FOUR, "--observations", "subgoal", "scan_pooled", "prev_action", "scan_rate"],
+    # pd-all with the movers block instead: the three nearest moving objects the LiDAR sees away
+    # from the static map (A*'s own test), tracked step to step, with position and velocity.
+    # pd-all-rate's range rate did not say where a mover crossing the path is heading; this does.
+    "pd-all-movers": [*_PD, *_ALL_FOUR, "--observations", "subgoal", "scan_pooled", "prev_action", "movers"],
     "combo": ["--double-dqn", "true", "--loss-function", "smooth_l1", "--grad-clip", "10", "--n-steps", "3",
               "--reward-scale", "0.01", "--frame-stack", "4"],
 }

@@ -36,6 +36,10 @@ Agents that should perceive the terrain ask for extra blocks by name:
                             mover's approach in one reading, where ``scan_pooled`` changes by
                             one 5 cm quantum per step. 0 at a reset; the first steps
                             difference against the reset's scan.
+``movers``    float32 (15,) the three nearest moving objects the LiDAR sees away from the static
+                            map (A*'s own test), tracked from step to step: for each, present,
+                            where it is and its ground velocity in the heading frame
+                            (``mjnav.tasks.movers``).
 ``prev_action`` float32 (4,) one-hot of the action taken at the last step (``stop`` at a reset).
 ``subgoal``   float32 (4,)  a waypoint 2 m ahead on the shortest path to the goal over the
                             static map A* plans on, and the geodesic distance to the goal
@@ -61,13 +65,14 @@ import numpy as np
 
 from mjnav.errors import MjnavError
 from mjnav.sim.tiers import TierSpec
+from mjnav.tasks.movers import MOVERS_SIZE, MoverTracker
 from mjnav.tasks.spaces import N_ACTIONS
 from mjnav.tasks.subgoal import GEODESIC_LIMIT, SUBGOAL_SIZE, SubgoalGuide
 
 PERCEPTION_OPTIONS = ("proprio", "elevation", "scan_pooled", "prev_action", "subgoal", "geodesic", "pose", "goal",
-                      "scan_rate")
+                      "scan_rate", "movers")
 """The optional observation blocks, by name, in the order a network input concatenates them
-(``scan_rate`` came last, so earlier weights files keep their input layout)."""
+(``scan_rate`` and ``movers`` came last, so earlier weights files keep their input layout)."""
 PROPRIO_SIZE = 6
 """Entries of the ``proprio`` block."""
 ELEVATION_GRID = 11
@@ -148,6 +153,11 @@ class Perception:
             self.shapes["scan_rate"] = (POOL_BINS,)
             self.bounds["scan_rate"] = (-1.0, 1.0)
         self._scans: "deque[tuple[np.ndarray, float]]" = deque(maxlen=SCAN_RATE_STEPS + 1)
+        self._tracker = None
+        if "movers" in self.options:
+            self.shapes["movers"] = (MOVERS_SIZE,)
+            self.bounds["movers"] = (-1.0, 1.0)
+            self._tracker = MoverTracker(spec.lidar.beams, spec.lidar.max_range, spec.control_dt)
         if "prev_action" in self.options:
             self.shapes["prev_action"] = (N_ACTIONS,)
             self.bounds["prev_action"] = (0.0, 1.0)
@@ -188,6 +198,8 @@ class Perception:
         """A new episode on ``world`` (the sub-goal's distance field is computed here)."""
         if self._guide is not None:
             self._guide.reset(world)
+        if self._tracker is not None:
+            self._tracker.reset(world.static_map)
         self._scans.clear()
 
     def geodesic(self, x: float, y: float) -> float:
@@ -204,6 +216,8 @@ class Perception:
             out["scan_pooled"] = np.concatenate([bins.min(axis=1), bins.mean(axis=1)]).astype(np.float32)
         if "scan_rate" in self.options:
             out["scan_rate"] = self._scan_rate(np.asarray(scan, np.float32), yaw)
+        if self._tracker is not None:
+            out["movers"] = self._tracker.update(scan, float(chassis_xpos[0]), float(chassis_xpos[1]), yaw)
         if "prev_action" in self.options:
             one_hot = np.zeros(N_ACTIONS, np.float32)
             one_hot[prev_action] = 1.0

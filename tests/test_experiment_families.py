@@ -80,6 +80,15 @@ def test_the_rate_family_is_pd_all_with_the_scan_rate_block():
     assert (config.dueling, config.n_steps, config.curriculum) == (planner.dueling, planner.n_steps, planner.curriculum)
 
 
+def test_the_movers_family_is_pd_all_with_the_movers_block():
+    pieces = EXPERIMENTS.PIECES
+    assert pieces["pd-all-movers"][:len(pieces["pd-all"])] == pieces["pd-all"]
+    config = _dqn_config(build_parser().parse_args(["train", "--agent", "dqn", *EXPERIMENTS.flags_of("pd-all-movers-s0")]))
+    planner = _dqn_config(build_parser().parse_args(["train", "--agent", "dqn", *EXPERIMENTS.flags_of("pd-all-s0")]))
+    assert config.observations == (*planner.observations, "movers") and config.tier == "all-v1"
+    assert (config.dueling, config.n_steps, config.curriculum) == (planner.dueling, planner.n_steps, planner.curriculum)
+
+
 def test_archive_and_restore_carry_a_run_to_a_new_checkout(tmp_path):
     """What a lost run folder leaves: the archive (committed) brings it back, resumable."""
     from mjnav.training.dqn import DQNConfig, train
