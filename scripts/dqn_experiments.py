@@ -104,6 +104,10 @@ PIECES = {
     # from the static map (A*'s own test), tracked step to step, with position and velocity.
     # pd-all-rate's range rate did not say where a mover crossing the path is heading; this does.
     "pd-all-movers": [*_PD, *_ALL_FOUR, "--observations", "subgoal", "scan_pooled", "prev_action", "movers"],
+    # The same on v2: v2pd-all with the movers block (debris rocks and terrain the LiDAR hits
+    # read as still objects there).
+    "v2pd-movers": [*_V2PD, *_ALL_FOUR, "--observations", "proprio", "elevation", "scan_pooled", "prev_action",
+                    "subgoal", "movers"],
     "combo": ["--double-dqn", "true", "--loss-function", "smooth_l1", "--grad-clip", "10", "--n-steps", "3",
               "--reward-scale", "0.01", "--frame-stack", "4"],
 }

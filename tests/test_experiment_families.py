@@ -87,6 +87,11 @@ def test_the_movers_family_is_pd_all_with_the_movers_block():
     planner = _dqn_config(build_parser().parse_args(["train", "--agent", "dqn", *EXPERIMENTS.flags_of("pd-all-s0")]))
     assert config.observations == (*planner.observations, "movers") and config.tier == "all-v1"
     assert (config.dueling, config.n_steps, config.curriculum) == (planner.dueling, planner.n_steps, planner.curriculum)
+    v2 = _dqn_config(build_parser().parse_args(["train", "--agent", "dqn", *EXPERIMENTS.flags_of("v2pd-movers-s0")]))
+    v2_all = _dqn_config(build_parser().parse_args(["train", "--agent", "dqn", *EXPERIMENTS.flags_of("v2pd-all-s0")]))
+    assert v2.observations == (*v2_all.observations, "movers") and v2.tier == v2_all.tier == "all-v2"
+    same = {k: v for k, v in v2.to_dict().items() if k != "observations"}
+    assert same == {k: v for k, v in v2_all.to_dict().items() if k != "observations"}
 
 
 def test_archive_and_restore_carry_a_run_to_a_new_checkout(tmp_path):
