@@ -109,17 +109,23 @@ class MoverTracker:
         nxt = np.roll(moving, -1)
         step = np.hypot(np.roll(px, -1) - px, np.roll(py, -1) - py)
         joined = moving & nxt & (step <= CLUSTER_GAP)  # beam i joins beam i + 1
-        starts = [int(i) for i in idx if not joined[(i - 1) % n]]
-        if not starts:  # one cluster all round the robot
-            starts = [int(idx[0])]
+        starts = idx[~joined[idx - 1]]  # index -1 is the last beam: the wrap
+        if starts.size == 0:  # one cluster all round the robot: every beam joins the next
+            starts = idx[:1]
+        # Roll the first start to beam 0: no cluster then runs over the end of the arrays.
+        # A cluster ends at the first beam from its start that does not join the next
+        # (the last beam always, unless the cluster is the whole ring).
+        first = int(starts[0])
+        px, py = np.roll(px, -first), np.roll(py, -first)
+        begin = starts - first
+        breaks = np.flatnonzero(~np.roll(joined, -first))
+        if breaks.size:
+            end = breaks[np.minimum(np.searchsorted(breaks, begin), breaks.size - 1)]
+        else:
+            end = np.full(begin.shape, n - 1)
         centres = []
-        for s in starts:
-            members = [s]
-            i = s
-            while joined[i] and (i + 1) % n != s:
-                i = (i + 1) % n
-                members.append(i)
-            cx, cy = px[members], py[members]
+        for s, e in zip(begin.tolist(), (end + 1).tolist()):
+            cx, cy = px[s:e], py[s:e]
             if math.hypot(cx[-1] - cx[0], cy[-1] - cy[0]) > CLUSTER_WIDTH:
                 continue
             mx, my = float(cx.mean()), float(cy.mean())

@@ -141,3 +141,62 @@ def test_the_block_is_the_same_bit_for_bit_from_the_same_seed():
     first, second = run(), run()
     assert first.tobytes() == second.tobytes()
     assert first[:, 0].any()
+
+
+def _walked_centres(scan, x, y, yaw, static_map):
+    """Cluster centres found by walking each cluster beam by beam: the first form of
+    ``MoverTracker.detect``, kept here as the reference its vectorised form must match bit for bit."""
+    scan = np.asarray(scan, np.float64)
+    hit = scan < RANGE - 1e-6
+    a = beam_angles(scan.size) + yaw
+    px, py = x + scan * np.cos(a), y + scan * np.sin(a)
+    rows, cols = static_map.world_to_cells(np.stack([px, py], axis=-1))
+    moving = hit & (static_map.clearance[rows, cols] > 0.2)
+    idx = np.flatnonzero(moving)
+    n = scan.size
+    step = np.hypot(np.roll(px, -1) - px, np.roll(py, -1) - py)
+    joined = moving & np.roll(moving, -1) & (step <= 0.3)
+    starts = [int(i) for i in idx if not joined[(i - 1) % n]] or [int(i) for i in idx[:1]]
+    centres = []
+    for s in starts:
+        members, i = [s], s
+        while joined[i] and (i + 1) % n != s:
+            i = (i + 1) % n
+            members.append(i)
+        cx, cy = px[members], py[members]
+        if math.hypot(cx[-1] - cx[0], cy[-1] - cy[0]) > 1.0:
+            continue
+        mx, my = float(cx.mean()), float(cy.mean())
+        d = math.hypot(mx - x, my - y)
+        if d > 1e-9:
+            mx += 0.2 * (mx - x) / d
+            my += 0.2 * (my - y) / d
+        centres.append((mx, my))
+    return np.array(centres, np.float64).reshape(-1, 2)
+
+
+@pytest.mark.parametrize("case", range(40))
+def test_the_clusters_match_the_beam_by_beam_walk_bit_for_bit(case):
+    """Random scans of blobs (some across the wrap from the last beam to the first), walls,
+    misses and a full ring: the vectorised clustering gives the walk's centres exactly."""
+    rng = np.random.default_rng(case)
+    beams = SPEC.lidar.beams
+    empty = build_static_map([], [], arena_half=10.0, cell_size=0.05)
+    if case == 0:  # a ring of hits all round the robot, nothing static: one cluster
+        scan, static_map = np.full(beams, 3.0, np.float32), empty
+    else:
+        scan = np.full(beams, RANGE, np.float32)
+        for _blob in range(rng.integers(0, 9)):
+            start, width = int(rng.integers(0, beams)), int(rng.integers(1, 40))
+            span = (start + np.arange(width)) % beams
+            scan[span] = np.round(rng.uniform(0.3, 5.8) + rng.normal(0.0, 0.05 * rng.integers(0, 4), width), 2)
+        scan = np.clip(scan, 0.1, RANGE).astype(np.float32)
+        static_map = STATIC_MAP if case % 2 else empty
+    pose = (float(rng.uniform(-1, 1)), float(rng.uniform(-1, 1)), float(rng.uniform(-math.pi, math.pi)))
+    tracker = MoverTracker(beams, RANGE, DT)
+    tracker.reset(static_map)
+    got = tracker.detect(scan, *pose)
+    want = _walked_centres(scan, *pose, static_map)
+    assert got.shape == want.shape and got.tobytes() == want.tobytes()
+    if case == 0:
+        assert got.shape == (1, 2)
