@@ -104,6 +104,10 @@ PIECES = {
     # from the static map (A*'s own test), tracked step to step, with position and velocity.
     # pd-all-rate's range rate did not say where a mover crossing the path is heading; this does.
     "pd-all-movers": [*_PD, *_ALL_FOUR, "--observations", "subgoal", "scan_pooled", "prev_action", "movers"],
+    # pd-all-movers with a wider Q-network (256-256 instead of the paper's 128-64-32): the
+    # four stacked frames give its first layer 4 x 83 inputs (the 12 values and four blocks).
+    "pd-all-movers-wide": [*_PD, *_ALL_FOUR, "--observations", "subgoal", "scan_pooled", "prev_action", "movers",
+                           "--hidden", "256", "256"],
     # The same on v2: v2pd-all with the movers block (debris rocks and terrain the LiDAR hits
     # read as still objects there).
     "v2pd-movers": [*_V2PD, *_ALL_FOUR, "--observations", "proprio", "elevation", "scan_pooled", "prev_action",

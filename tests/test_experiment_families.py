@@ -136,3 +136,13 @@ def test_heldout_tag_names_a_second_read_and_never_repeats_one(tmp_path, monkeyp
     assert "50.0 / 0.50" in table
     EXPERIMENTS.heldout(tmp_path, ["v2x-s0"], workers=1, tag="3000ep")
     assert len(calls) == 1, "a read already made is reused"
+
+
+def test_the_wide_family_is_pd_all_movers_with_a_wider_network():
+    pieces = EXPERIMENTS.PIECES
+    assert pieces["pd-all-movers-wide"] == [*pieces["pd-all-movers"], "--hidden", "256", "256"]
+    parse = build_parser().parse_args
+    wide = _dqn_config(parse(["train", "--agent", "dqn", *EXPERIMENTS.flags_of("pd-all-movers-wide-s0")]))
+    base = _dqn_config(parse(["train", "--agent", "dqn", *EXPERIMENTS.flags_of("pd-all-movers-s0")]))
+    assert wide.hidden == (256, 256) and base.hidden != wide.hidden
+    assert wide.observations == base.observations and wide.tier == base.tier == "all-v1"
