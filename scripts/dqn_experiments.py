@@ -132,9 +132,10 @@ def flags_of(name: str) -> list[str]:
 def command(root: Path, name: str, episodes: "int | None" = None) -> list[str]:
     out = root / name
     base = [str(Path(sys.executable).parent / "mjnav"), "train", "--agent", "dqn", "--no-progress"]
+    more = ["--episodes", str(episodes)] if episodes else []
     if run_checkpoint(out).exists():
-        return base + ["--resume", str(out)]
-    return base + flags_of(name) + (["--episodes", str(episodes)] if episodes else []) + ["--out", str(out)]
+        return base + more + ["--resume", str(out)]  # a resumed run takes --episodes as its new total
+    return base + flags_of(name) + more + ["--out", str(out)]
 
 
 def run(root: Path, names: list[str], parallel: int, episodes: "int | None" = None) -> None:
@@ -275,7 +276,7 @@ def main() -> None:
     parser.add_argument("--runs", default="", help="comma-separated run names, e.g. paper-s0,double-s0")
     parser.add_argument("--parallel", type=int, default=1)
     parser.add_argument("--root", default="runs/experiments")
-    parser.add_argument("--episodes", type=int, default=None, help="episodes of new runs (default: the preset's)")
+    parser.add_argument("--episodes", type=int, default=None, help="episodes of each run: a new run's total, or a resumed run's new total (default: the preset's, or the run's own)")
     parser.add_argument("--upto", type=int, default=None, help="table: only checks at or before this episode")
     parser.add_argument("--tag", default="", help="heldout: name of this read (heldout-<tag>.json), e.g. 3000ep")
     parser.add_argument("--archive", default="results/issue21/runs", help="archive/restore: the committed folder")

@@ -112,6 +112,9 @@ def test_archive_and_restore_carry_a_run_to_a_new_checkout(tmp_path):
     shutil.rmtree(root / "tiny-s0")
     assert EXPERIMENTS.restore(root, ["tiny-s0"], dest) == [root / "tiny-s0"]
     assert EXPERIMENTS.command(root, "tiny-s0")[-2:] == ["--resume", str(root / "tiny-s0")]
+    # --episodes reaches a resumed run as its new total (it was once dropped, and the run exited at once)
+    assert EXPERIMENTS.command(root, "tiny-s0", episodes=4)[-4:] == ["--episodes", "4", "--resume",
+                                                                    str(root / "tiny-s0")]
     assert EXPERIMENTS.restore(root, ["tiny-s0"], dest) == []  # a run already there is left alone
     with pytest.raises(SystemExit, match="no archived run"):
         EXPERIMENTS.restore(root, ["other-s0"], dest)
