@@ -112,6 +112,10 @@ PIECES = {
     # read as still objects there).
     "v2pd-movers": [*_V2PD, *_ALL_FOUR, "--observations", "proprio", "elevation", "scan_pooled", "prev_action",
                     "subgoal", "movers"],
+    # v2pd-all (v2's shipped family) with pd-all-movers-wide's 256-256 Q-network: v2's four
+    # stacked frames of 195 values (elevation among them) give the first layer 780 inputs,
+    # which the paper's 128-64-32 squeezes into 128.
+    "v2pd-all-wide": [*_V2PD, *_ALL_FOUR, "--hidden", "256", "256"],
     "combo": ["--double-dqn", "true", "--loss-function", "smooth_l1", "--grad-clip", "10", "--n-steps", "3",
               "--reward-scale", "0.01", "--frame-stack", "4"],
 }

@@ -149,3 +149,14 @@ def test_the_wide_family_is_pd_all_movers_with_a_wider_network():
     base = _dqn_config(parse(["train", "--agent", "dqn", *EXPERIMENTS.flags_of("pd-all-movers-s0")]))
     assert wide.hidden == (256, 256) and base.hidden != wide.hidden
     assert wide.observations == base.observations and wide.tier == base.tier == "all-v1"
+
+
+def test_the_v2_wide_family_is_v2pd_all_with_a_wider_network():
+    pieces = EXPERIMENTS.PIECES
+    assert pieces["v2pd-all-wide"] == [*pieces["v2pd-all"], "--hidden", "256", "256"]
+    parse = build_parser().parse_args
+    wide = _dqn_config(parse(["train", "--agent", "dqn", *EXPERIMENTS.flags_of("v2pd-all-wide-s1")]))
+    base = _dqn_config(parse(["train", "--agent", "dqn", *EXPERIMENTS.flags_of("v2pd-all-s1")]))
+    assert wide.hidden == (256, 256) and base.hidden != wide.hidden
+    assert wide.observations == base.observations and wide.tier == base.tier == "all-v2"
+    assert wide.seed == base.seed == 1
