@@ -141,22 +141,14 @@ def test_heldout_tag_names_a_second_read_and_never_repeats_one(tmp_path, monkeyp
     assert len(calls) == 1, "a read already made is reused"
 
 
-def test_the_wide_family_is_pd_all_movers_with_a_wider_network():
+@pytest.mark.parametrize("wide_family, base_family, tier", [("pd-all-movers-wide", "pd-all-movers", "all-v1"),
+                                                             ("v2pd-all-wide", "v2pd-all", "all-v2")])
+def test_a_wide_family_is_its_base_with_a_wider_network(wide_family, base_family, tier):
     pieces = EXPERIMENTS.PIECES
-    assert pieces["pd-all-movers-wide"] == [*pieces["pd-all-movers"], "--hidden", "256", "256"]
+    assert pieces[wide_family] == [*pieces[base_family], "--hidden", "256", "256"]
     parse = build_parser().parse_args
-    wide = _dqn_config(parse(["train", "--agent", "dqn", *EXPERIMENTS.flags_of("pd-all-movers-wide-s0")]))
-    base = _dqn_config(parse(["train", "--agent", "dqn", *EXPERIMENTS.flags_of("pd-all-movers-s0")]))
+    wide = _dqn_config(parse(["train", "--agent", "dqn", *EXPERIMENTS.flags_of(f"{wide_family}-s1")]))
+    base = _dqn_config(parse(["train", "--agent", "dqn", *EXPERIMENTS.flags_of(f"{base_family}-s1")]))
     assert wide.hidden == (256, 256) and base.hidden != wide.hidden
-    assert wide.observations == base.observations and wide.tier == base.tier == "all-v1"
-
-
-def test_the_v2_wide_family_is_v2pd_all_with_a_wider_network():
-    pieces = EXPERIMENTS.PIECES
-    assert pieces["v2pd-all-wide"] == [*pieces["v2pd-all"], "--hidden", "256", "256"]
-    parse = build_parser().parse_args
-    wide = _dqn_config(parse(["train", "--agent", "dqn", *EXPERIMENTS.flags_of("v2pd-all-wide-s1")]))
-    base = _dqn_config(parse(["train", "--agent", "dqn", *EXPERIMENTS.flags_of("v2pd-all-s1")]))
-    assert wide.hidden == (256, 256) and base.hidden != wide.hidden
-    assert wide.observations == base.observations and wide.tier == base.tier == "all-v2"
+    assert wide.observations == base.observations and wide.tier == base.tier == tier
     assert wide.seed == base.seed == 1
