@@ -280,7 +280,9 @@ def main() -> None:
     parser.add_argument("--runs", default="", help="comma-separated run names, e.g. paper-s0,double-s0")
     parser.add_argument("--parallel", type=int, default=1)
     parser.add_argument("--root", default="runs/experiments")
-    parser.add_argument("--episodes", type=int, default=None, help="episodes of each run: a new run's total, or a resumed run's new total (default: the preset's, or the run's own)")
+    parser.add_argument("--episodes", type=int, default=None,
+                        help="each run's total: a new run's, or a resumed run's new one (default: the preset's, "
+                             "or the run's own)")
     parser.add_argument("--upto", type=int, default=None, help="table: only checks at or before this episode")
     parser.add_argument("--tag", default="", help="heldout: name of this read (heldout-<tag>.json), e.g. 3000ep")
     parser.add_argument("--archive", default="results/issue21/runs", help="archive/restore: the committed folder")
