@@ -190,9 +190,12 @@ def test_weights_record_is_complete(version):
     meta = json.loads(dqn.weights_manifest(version).read_text())
     for key in ("command", "seed", "wall_time_s", "machine", "episodes", "tiers"):
         assert key in meta, key
+    # Weights live in git, not LFS, so each file stays small. v2's 256-256 network on its
+    # 780 stacked inputs has 267k float32 parameters (1.07 MB); 2 MB leaves room for that
+    # and catches a checkpoint with a replay buffer or an optimiser in it (hundreds of MB).
     for name in set(meta["tiers"].values()):
         path = dqn.WEIGHTS_DIR / name
-        assert path.stat().st_size < 1_000_000
+        assert path.stat().st_size < 2_000_000
 
 
 # ---- end to end ------------------------------------------------------------------
