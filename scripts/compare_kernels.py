@@ -34,7 +34,12 @@ def _bench(tier: str, out: pathlib.Path, settings: dict, workers: int) -> dict:
            "--json", str(out)]
     print(f"$ {' '.join(f'{k}={v}' for k, v in settings.items())} mjnav bench --tier {tier} --json {out}",
           flush=True)
-    subprocess.run(cmd, env=env, check=True, stdout=subprocess.DEVNULL)
+    done = subprocess.run(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    if done.returncode != 0:
+        last = (done.stderr.strip().splitlines() or [f"exit status {done.returncode}"])[-1]
+        print(f"compare_kernels: error: {last}", file=sys.stderr)
+        sys.exit(2)
+    sys.stderr.write(done.stderr)
     return json.loads(out.read_text())
 
 

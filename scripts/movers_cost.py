@@ -13,11 +13,13 @@ block comes from the same run on the same machine state.
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 
 import numpy as np
 
 from mjnav import make_env
+from mjnav.errors import MjnavError
 from mjnav.tools.perf import ACTION_PATTERN
 from mjnav.tasks.movers import MoverTracker
 
@@ -60,4 +62,8 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    try:
+        main()
+    except MjnavError as e:
+        print(f"movers_cost: error: {e}", file=sys.stderr)
+        sys.exit(2)

@@ -11,11 +11,13 @@ recorded and the medians are printed. The two runs give identical observations.
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 
 import numpy as np
 
 from mjnav import make_env
+from mjnav.errors import MjnavError
 from mjnav.tools.perf import ACTION_PATTERN
 from mjnav.tasks.navigation import Navigate
 
@@ -53,4 +55,8 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    try:
+        main()
+    except MjnavError as e:
+        print(f"ray_culling_ab: error: {e}", file=sys.stderr)
+        sys.exit(2)

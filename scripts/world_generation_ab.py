@@ -28,6 +28,7 @@ import types
 import numpy as np
 
 from mjnav.envs import dm
+from mjnav.errors import MjnavError
 from mjnav.envs.dm import make_env
 from mjnav.sim.tiers import get_tier
 from mjnav.sim.world import generate_world
@@ -48,8 +49,11 @@ def load_baseline(rev: str) -> dict[str, types.ModuleType]:
     """The baseline modules of git revision ``rev``, keyed by private module name."""
     modules = {}
     for path, name, rewrites in BASELINE_MODULES:
-        source = subprocess.run(["git", "show", f"{rev}:{path}"], cwd=ROOT, check=True,
-                                capture_output=True, text=True).stdout
+        shown = subprocess.run(["git", "show", f"{rev}:{path}"], cwd=ROOT, capture_output=True, text=True)
+        if shown.returncode != 0:
+            raise MjnavError(f"--baseline {rev!r}: git cannot show {path} there "
+                              f"({' '.join(shown.stderr.split())})")
+        source = shown.stdout
         for old, new in rewrites:
             if old not in source:
                 raise SystemExit(f"{rev}:{path} has no line {old!r} to redirect")
@@ -190,4 +194,8 @@ def main(argv=None) -> None:
 
 
 if __name__ == "__main__":
-    main()
+    try:
+        main()
+    except MjnavError as e:
+        print(f"world_generation_ab: error: {e}", file=sys.stderr)
+        sys.exit(2)
