@@ -40,6 +40,10 @@ Agents that should perceive the terrain ask for extra blocks by name:
                             map (A*'s own test), tracked from step to step: for each, present,
                             where it is and its ground velocity in the heading frame
                             (``mjnav.tasks.movers``).
+``local_map`` float32 (121,) the static map A* plans on, around the robot: on an 11 x 11 grid in the
+                            heading frame, 2.5 m wide, reaching 2.25 m ahead, each point's extra
+                            traversability cost, 1 where occupied or untraversable, pooled over
+                            0.5 m (``mjnav.tasks.local_map``).
 ``prev_action`` float32 (4,) one-hot of the action taken at the last step (``stop`` at a reset).
 ``subgoal``   float32 (4,)  a waypoint 2 m ahead on the shortest path to the goal over the
                             static map A* plans on, and the geodesic distance to the goal
@@ -65,14 +69,16 @@ import numpy as np
 
 from mjnav.errors import MjnavError
 from mjnav.sim.tiers import TierSpec
+from mjnav.tasks.local_map import LOCAL_MAP_SIZE, LocalMap
 from mjnav.tasks.movers import MOVERS_SIZE, MoverTracker
 from mjnav.tasks.spaces import N_ACTIONS
 from mjnav.tasks.subgoal import GEODESIC_LIMIT, SUBGOAL_SIZE, SubgoalGuide
 
 PERCEPTION_OPTIONS = ("proprio", "elevation", "scan_pooled", "prev_action", "subgoal", "geodesic", "pose", "goal",
-                      "scan_rate", "movers")
+                      "scan_rate", "movers", "local_map")
 """The optional observation blocks, by name, in the order a network input concatenates them
-(``scan_rate`` and ``movers`` came last, so earlier weights files keep their input layout)."""
+(``scan_rate``, ``movers`` and ``local_map`` came last, so earlier weights files keep their
+input layout)."""
 PROPRIO_SIZE = 6
 """Entries of the ``proprio`` block."""
 ELEVATION_GRID = 11
@@ -158,6 +164,11 @@ class Perception:
             self.shapes["movers"] = (MOVERS_SIZE,)
             self.bounds["movers"] = (-1.0, 1.0)
             self._tracker = MoverTracker(spec.lidar.beams, spec.lidar.max_range, spec.control_dt)
+        self._local_map = None
+        if "local_map" in self.options:
+            self.shapes["local_map"] = (LOCAL_MAP_SIZE,)
+            self.bounds["local_map"] = (0.0, 1.0)
+            self._local_map = LocalMap()
         if "prev_action" in self.options:
             self.shapes["prev_action"] = (N_ACTIONS,)
             self.bounds["prev_action"] = (0.0, 1.0)
@@ -200,6 +211,8 @@ class Perception:
             self._guide.reset(world)
         if self._tracker is not None:
             self._tracker.reset(world.static_map)
+        if self._local_map is not None:
+            self._local_map.reset(world)
         self._scans.clear()
 
     def geodesic(self, x: float, y: float) -> float:
@@ -218,6 +231,8 @@ class Perception:
             out["scan_rate"] = self._scan_rate(np.asarray(scan, np.float32), yaw)
         if self._tracker is not None:
             out["movers"] = self._tracker.update(scan, float(chassis_xpos[0]), float(chassis_xpos[1]), yaw)
+        if self._local_map is not None:
+            out["local_map"] = self._local_map.observe(float(chassis_xpos[0]), float(chassis_xpos[1]), yaw)
         if "prev_action" in self.options:
             one_hot = np.zeros(N_ACTIONS, np.float32)
             one_hot[prev_action] = 1.0

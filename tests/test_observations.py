@@ -25,7 +25,7 @@ from mjnav.tasks.perception import POOL_BINS, PERCEPTION_OPTIONS, Perception
 from mjnav.tasks.spaces import FORWARD, LEFT, STATE_SIZE
 from mjnav.tasks.subgoal import SUBGOAL_LOOKAHEAD, SubgoalGuide
 
-NEW_BLOCKS = ("scan_pooled", "prev_action", "subgoal", "geodesic", "pose", "goal", "scan_rate", "movers")
+NEW_BLOCKS = ("scan_pooled", "prev_action", "subgoal", "geodesic", "pose", "goal", "scan_rate", "movers", "local_map")
 
 
 class _World:

@@ -21,6 +21,7 @@ CASES = [
     ("world_generation_ab", ["--baseline", "no-such-revision", "--seeds", "1", "--repeats", "1"], "--baseline"),
     ("compare_kernels", ["--tier", "nosuch", "--out", "{tmp}"], "unknown tier"),
     ("terrain_vs_flat", ["--tier", "nosuch"], "unknown tier"),
+    ("stuck_causes", ["--agent", "nosuch", "--tiers", "low-v2", "--episodes", "1"], "unknown agent"),
 ]
 
 
