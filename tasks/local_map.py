@@ -45,6 +45,16 @@ LOCAL_MAP_SIZE = LOCAL_MAP_GRID * LOCAL_MAP_GRID
 """Entries of the ``local_map`` block."""
 
 
+def heading_points(body: np.ndarray, x: float, y: float, yaw: float) -> np.ndarray:
+    """(N, 2) world x, y of points given as (ahead, left) in the heading frame of a robot at
+    (x, y, yaw); the ``elevation`` and ``local_map`` grids both go through it."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    pts = np.empty_like(body)
+    pts[:, 0] = x + c * body[:, 0] - s * body[:, 1]
+    pts[:, 1] = y + s * body[:, 0] + c * body[:, 1]
+    return pts
+
+
 class LocalMap:
     """Per-episode channels of the static map, sampled around the robot at every step."""
 
@@ -75,12 +85,7 @@ class LocalMap:
 
     def points(self, x: float, y: float, yaw: float) -> np.ndarray:
         """(G*G, 2) world x, y of the grid points for a robot at (x, y, yaw)."""
-        c, s = math.cos(yaw), math.sin(yaw)
-        gb = self._grid_body
-        pts = np.empty_like(gb)
-        pts[:, 0] = x + c * gb[:, 0] - s * gb[:, 1]
-        pts[:, 1] = y + s * gb[:, 0] + c * gb[:, 1]
-        return pts
+        return heading_points(self._grid_body, x, y, yaw)
 
     def observe(self, x: float, y: float, yaw: float) -> np.ndarray:
         """The block for a robot at (x, y, yaw) (float32, (G*G,))."""

@@ -69,7 +69,7 @@ import numpy as np
 
 from mjnav.errors import MjnavError
 from mjnav.sim.tiers import TierSpec
-from mjnav.tasks.local_map import LOCAL_MAP_SIZE, LocalMap
+from mjnav.tasks.local_map import LOCAL_MAP_SIZE, LocalMap, heading_points
 from mjnav.tasks.movers import MOVERS_SIZE, MoverTracker
 from mjnav.tasks.spaces import N_ACTIONS
 from mjnav.tasks.subgoal import GEODESIC_LIMIT, SUBGOAL_SIZE, SubgoalGuide
@@ -198,12 +198,7 @@ class Perception:
 
     def elevation_points(self, x: float, y: float, yaw: float) -> np.ndarray:
         """(E*E, 2) world x, y of the ``elevation`` points for a robot at (x, y, yaw)."""
-        c, s = math.cos(yaw), math.sin(yaw)
-        gb = self._grid_body
-        pts = np.empty_like(gb)
-        pts[:, 0] = x + c * gb[:, 0] - s * gb[:, 1]
-        pts[:, 1] = y + s * gb[:, 0] + c * gb[:, 1]
-        return pts
+        return heading_points(self._grid_body, x, y, yaw)
 
     def reset(self, world) -> None:
         """A new episode on ``world`` (the sub-goal's distance field is computed here)."""
