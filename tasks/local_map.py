@@ -56,7 +56,7 @@ def heading_points(body: np.ndarray, x: float, y: float, yaw: float) -> np.ndarr
 
 
 class LocalMap:
-    """Per-episode channels of the static map, sampled around the robot at every step."""
+    """One episode's pooled static map, sampled around the robot at every step."""
 
     def __init__(self):
         offsets = (np.arange(LOCAL_MAP_GRID) - (LOCAL_MAP_GRID - 1) / 2) * LOCAL_MAP_SPACING
