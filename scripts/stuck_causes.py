@@ -31,8 +31,6 @@ ACTIONS = ("forward", "left", "right", "stop")
 class _Recorder:
     """Wraps a policy and keeps the actions it chose in the current episode."""
 
-    training = False
-
     def __init__(self, policy):
         self.policy, self.actions = policy, []
 
@@ -45,12 +43,6 @@ class _Recorder:
         out = self.policy(td)
         self.actions.append(int(out["action"]))
         return out
-
-    def eval(self):
-        return self
-
-    def train(self, mode: bool = True):
-        return self
 
 
 def _finite(value) -> "float | None":
