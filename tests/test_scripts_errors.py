@@ -15,7 +15,8 @@ import pytest
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 CASES = [
-    ("movers_cost", ["--tier", "nosuch"], "unknown tier"),
+    ("block_cost", ["--tier", "nosuch"], "unknown tier"),
+    ("block_cost", ["--block", "nosuch"], "unknown block"),
     ("ray_culling_ab", ["--tier", "nosuch"], "unknown tier"),
     ("world_generation_ab", ["--tiers", "nosuch", "--seeds", "1", "--repeats", "1"], "unknown tier"),
     ("world_generation_ab", ["--baseline", "no-such-revision", "--seeds", "1", "--repeats", "1"], "--baseline"),
