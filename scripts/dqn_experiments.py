@@ -118,8 +118,8 @@ PIECES = {
     "v2pd-all-wide": [*_V2PD, *_ALL_FOUR, "--hidden", "256", "256"],
     # v2pd-all-wide with the local_map block: the static map A* plans on around the robot, 2.25 m
     # ahead (its untraversable ground and traversability cost). On the first 50 validation
-    # worlds of each v2 tier, 6 of the shipped network's 13 stuck endings came where that map is
-    # occupied: it drove onto ground A*'s map marks untraversable.
+    # worlds of each v2 tier, 8 of the shipped network's 13 stuck endings came where that map is
+    # occupied within the footprint: it drove onto ground A*'s map marks untraversable.
     "v2pd-map-wide": [*_V2PD, *_ALL_FOUR, "--observations", "proprio", "elevation", "scan_pooled", "prev_action",
                       "subgoal", "local_map", "--hidden", "256", "256"],
     "combo": ["--double-dqn", "true", "--loss-function", "smooth_l1", "--grad-clip", "10", "--n-steps", "3",
