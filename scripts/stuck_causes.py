@@ -3,6 +3,7 @@
 
     python scripts/stuck_causes.py --agent dqn --tiers low-v2,medium-v2,high-v2 --episodes 50
     python scripts/stuck_causes.py --agent astar --tiers high-v2
+    python scripts/stuck_causes.py --agent dqn@runs/RUN/checkpoint/best.pt --no-stop
 
 For every stuck ending it prints one JSON line: the world seed, the step, the goal distance,
 the agent's actions over the stuck window (forward, left, right, stop), and the ground under
@@ -10,8 +11,13 @@ the robot's last position: whether A*'s static map marks any cell within the rob
 footprint radius occupied (on v2 the untraversable ground is in that map), the cell's
 traversability cost, slope and friction, and the episode's largest pitch. Then a count per
 tier of stuck endings on occupied ground and in the open, by the action the agent took
-most. It reads the world (the map, the terrain) only to describe where the robot stopped;
-the agent sees what it always sees.
+most, and each tier's success rate and SPL. It reads the world (the map, the terrain) only
+to describe where the robot stopped; the agent sees what it always sees.
+
+``--no-stop`` (a probe, for DQN agents) takes the agent's greedy action among forward,
+left and right only: where its Q-values pick ``stop``, it takes the next best action.
+It asks whether a network's stuck endings spent on ``stop`` are a greedy trap (stopped
+in a still scene, it sees the same observation again and stops again).
 """
 
 from __future__ import annotations
@@ -31,8 +37,8 @@ ACTIONS = ("forward", "left", "right", "stop")
 class _Recorder:
     """Wraps a policy and keeps the actions it chose in the current episode."""
 
-    def __init__(self, policy):
-        self.policy, self.actions = policy, []
+    def __init__(self, policy, no_stop: bool = False):
+        self.policy, self.actions, self.no_stop = policy, [], no_stop
 
     def reset_episode(self, info):
         self.actions = []
@@ -41,6 +47,12 @@ class _Recorder:
 
     def __call__(self, td):
         out = self.policy(td)
+        if self.no_stop:
+            if "action_value" not in out.keys():
+                raise MjnavError("--no-stop needs an agent that writes action_value (a DQN)")
+            values = out["action_value"].clone()
+            values[..., ACTIONS.index("stop")] = -float("inf")
+            out.set("action", values.argmax(-1))
         self.actions.append(int(out["action"]))
         return out
 
@@ -51,7 +63,7 @@ def _finite(value) -> "float | None":
     return round(value, 2) if np.isfinite(value) else None
 
 
-def stuck_endings(agent: str, tier: str, episodes: int):
+def stuck_endings(agent: str, tier: str, episodes: int, no_stop: bool = False, records: "list | None" = None):
     from mjnav.agents.contract import agent_observations
     from mjnav.agents.registry import load_agent
     from mjnav.envs.dm import make_env
@@ -61,10 +73,12 @@ def stuck_endings(agent: str, tier: str, episodes: int):
     policy = load_agent(agent, tier)
     seeds = list(load_episode_set(tier, episodes, split="validation").seeds)
     env = make_env(tier, seed=0, world_seeds=seeds, perception=agent_observations(policy, agent))
-    recorder = _Recorder(policy)
+    recorder = _Recorder(policy, no_stop)
     window = int(round(env.task.spec.stuck_time_s / env.task.spec.control_dt))
     for _ in seeds:
         record = run_episode(env, recorder, agent)
+        if records is not None:
+            records.append(record)
         if record.outcome != "stuck":
             continue
         task, world = env.task, env.task.world
@@ -86,25 +100,34 @@ def main() -> None:
     parser.add_argument("--agent", default="dqn")
     parser.add_argument("--tiers", default="low-v2,medium-v2,high-v2")
     parser.add_argument("--episodes", type=int, default=50, help="validation worlds per tier")
+    parser.add_argument("--no-stop", action="store_true",
+                        help="probe: take the greedy action among forward, left and right only (DQN agents)")
     args = parser.parse_args()
     tiers = [t for t in args.tiers.split(",") if t]
     if not tiers or any(not t.endswith("-v2") for t in tiers):
         parser.error(f"--tiers takes v2 tier ids (low-v2, medium-v2, high-v2), got {args.tiers!r}")
     if args.episodes < 1:
         parser.error(f"--episodes must be at least 1, got {args.episodes}")
-    summary = collections.Counter()
+    from mjnav.eval.metrics import spl
+
+    summary, records = collections.Counter(), {tier: [] for tier in tiers}
     for tier in tiers:
-        for ending in stuck_endings(args.agent, tier, args.episodes):
+        for ending in stuck_endings(args.agent, tier, args.episodes, args.no_stop, records[tier]):
             print(json.dumps(ending), flush=True)
             where = "occupied" if ending["occupied_within_footprint"] else "open"
             most = max(ending["actions"], key=ending["actions"].get)
             summary[(tier, where, most)] += 1
-    print(f"\n{args.agent}: stuck endings on the first {args.episodes} validation worlds per tier")
+    probe = " (--no-stop)" if args.no_stop else ""
+    print(f"\n{args.agent}{probe}: stuck endings on the first {args.episodes} validation worlds per tier")
     for tier in tiers:
         rows = {k[1:]: n for k, n in summary.items() if k[0] == tier}
         total = sum(rows.values())
         parts = ", ".join(f"{where} ground, mostly {most}: {n}" for (where, most), n in sorted(rows.items()))
         print(f"  {tier}: {total}" + (f" ({parts})" if parts else ""))
+    for tier in tiers:
+        done = records[tier]
+        sr = 100.0 * sum(r.success for r in done) / len(done)
+        print(f"  {tier}: SR {sr:.0f} %, SPL {spl(done):.3f} over {len(done)} episodes")
 
 
 if __name__ == "__main__":

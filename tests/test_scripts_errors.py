@@ -23,6 +23,7 @@ CASES = [
     ("compare_kernels", ["--tier", "nosuch", "--out", "{tmp}"], "unknown tier"),
     ("terrain_vs_flat", ["--tier", "nosuch"], "unknown tier"),
     ("stuck_causes", ["--agent", "nosuch", "--tiers", "low-v2", "--episodes", "1"], "unknown agent"),
+    ("stuck_causes", ["--agent", "astar", "--tiers", "low-v2", "--episodes", "1", "--no-stop"], "action_value"),
 ]
 
 
