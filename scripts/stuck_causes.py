@@ -4,6 +4,7 @@
     python scripts/stuck_causes.py --agent dqn --tiers low-v2,medium-v2,high-v2 --episodes 50
     python scripts/stuck_causes.py --agent astar --tiers high-v2
     python scripts/stuck_causes.py --agent dqn@runs/RUN/checkpoint/best.pt --no-stop
+    python scripts/stuck_causes.py --agent dqn@runs/RUN/checkpoint/best.pt --stop-gate
 
 For every stuck ending it prints one JSON line: the world seed, the step, the goal distance,
 the agent's actions over the stuck window (forward, left, right, stop), and the ground under
@@ -17,7 +18,9 @@ to describe where the robot stopped; the agent sees what it always sees.
 ``--no-stop`` (a probe, for DQN agents) takes the agent's greedy action among forward,
 left and right only: where its Q-values pick ``stop``, it takes the next best action.
 It asks whether a network's stuck endings spent on ``stop`` are a greedy trap (stopped
-in a still scene, it sees the same observation again and stops again).
+in a still scene, it sees the same observation again and stops again). ``--stop-gate``
+allows ``stop`` only where A* would take it: a LiDAR hit off the static map (a moving
+object, by A*'s own test) within A*'s stop distance inside its front cone.
 """
 
 from __future__ import annotations
@@ -35,10 +38,12 @@ ACTIONS = ("forward", "left", "right", "stop")
 
 
 class _Recorder:
-    """Wraps a policy and keeps the actions it chose in the current episode."""
+    """Wraps a policy and keeps the actions it chose in the current episode; with
+    ``stop="never"`` or ``"gate"`` it takes the greedy action with ``stop`` masked
+    (always, or where A* would not stop)."""
 
-    def __init__(self, policy, no_stop: bool = False):
-        self.policy, self.actions, self.no_stop = policy, [], no_stop
+    def __init__(self, policy, stop: str = "any"):
+        self.policy, self.actions, self.stop, self.env = policy, [], stop, None
 
     def reset_episode(self, info):
         self.actions = []
@@ -47,14 +52,31 @@ class _Recorder:
 
     def __call__(self, td):
         out = self.policy(td)
-        if self.no_stop:
+        if self.stop == "never" or (self.stop == "gate" and not _astar_would_stop(self.env)):
             if "action_value" not in out.keys():
-                raise MjnavError("--no-stop needs an agent that writes action_value (a DQN)")
+                raise MjnavError("--no-stop and --stop-gate need an agent that writes action_value (a DQN)")
             values = out["action_value"].clone()
             values[..., ACTIONS.index("stop")] = -float("inf")
             out.set("action", values.argmax(-1))
         self.actions.append(int(out["action"]))
         return out
+
+
+def _astar_would_stop(env) -> bool:
+    # A*'s wait test (agents/astar.py) on what it is given: the scan, the pose, the static map.
+    from mjnav.agents.astar import AStarConfig
+    from mjnav.agents.contract import lidar_points
+    from mjnav.sim.geometry import wrap_angle
+
+    cfg, task = AStarConfig(), env.task
+    pose, sm = np.asarray(task._obs["pose"], float), task.world.static_map
+    pts = lidar_points(np.asarray(task._obs["lidar"], float), pose, task.spec.lidar.max_range)
+    if len(pts) == 0:
+        return False
+    rows, cols = sm.world_to_cells(pts)
+    rel = pts[sm.clearance[rows, cols] > cfg.static_tolerance] - pose[:2]
+    bearing = np.abs([wrap_angle(a - pose[2]) for a in np.arctan2(rel[:, 1], rel[:, 0])])
+    return bool(np.any((np.linalg.norm(rel, axis=1) < cfg.stop_distance) & (bearing < cfg.front_cone)))
 
 
 def _finite(value) -> "float | None":
@@ -63,7 +85,7 @@ def _finite(value) -> "float | None":
     return round(value, 2) if np.isfinite(value) else None
 
 
-def stuck_endings(agent: str, tier: str, episodes: int, no_stop: bool = False, records: "list | None" = None):
+def stuck_endings(agent: str, tier: str, episodes: int, stop: str = "any", records: "list | None" = None):
     from mjnav.agents.contract import agent_observations
     from mjnav.agents.registry import load_agent
     from mjnav.envs.dm import make_env
@@ -73,7 +95,8 @@ def stuck_endings(agent: str, tier: str, episodes: int, no_stop: bool = False, r
     policy = load_agent(agent, tier)
     seeds = list(load_episode_set(tier, episodes, split="validation").seeds)
     env = make_env(tier, seed=0, world_seeds=seeds, perception=agent_observations(policy, agent))
-    recorder = _Recorder(policy, no_stop)
+    recorder = _Recorder(policy, stop)
+    recorder.env = env
     window = int(round(env.task.spec.stuck_time_s / env.task.spec.control_dt))
     for _ in seeds:
         record = run_episode(env, recorder, agent)
@@ -102,22 +125,27 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=50, help="validation worlds per tier")
     parser.add_argument("--no-stop", action="store_true",
                         help="probe: take the greedy action among forward, left and right only (DQN agents)")
+    parser.add_argument("--stop-gate", action="store_true",
+                        help="probe: allow stop only where A* would (a moving object close ahead; DQN agents)")
     args = parser.parse_args()
     tiers = [t for t in args.tiers.split(",") if t]
     if not tiers or any(not t.endswith("-v2") for t in tiers):
-        parser.error(f"--tiers takes v2 tier ids (low-v2, medium-v2, high-v2), got {args.tiers!r}")
+        raise MjnavError(f"--tiers takes v2 tier ids (low-v2, medium-v2, high-v2), got {args.tiers!r}")
     if args.episodes < 1:
-        parser.error(f"--episodes must be at least 1, got {args.episodes}")
+        raise MjnavError(f"--episodes must be at least 1, got {args.episodes}")
     from mjnav.eval.metrics import spl
 
+    if args.no_stop and args.stop_gate:
+        raise MjnavError("--no-stop and --stop-gate exclude each other")
+    stop = "never" if args.no_stop else "gate" if args.stop_gate else "any"
     summary, records = collections.Counter(), {tier: [] for tier in tiers}
     for tier in tiers:
-        for ending in stuck_endings(args.agent, tier, args.episodes, args.no_stop, records[tier]):
+        for ending in stuck_endings(args.agent, tier, args.episodes, stop, records[tier]):
             print(json.dumps(ending), flush=True)
             where = "occupied" if ending["occupied_within_footprint"] else "open"
             most = max(ending["actions"], key=ending["actions"].get)
             summary[(tier, where, most)] += 1
-    probe = " (--no-stop)" if args.no_stop else ""
+    probe = {"any": "", "never": " (--no-stop)", "gate": " (--stop-gate)"}[stop]
     print(f"\n{args.agent}{probe}: stuck endings on the first {args.episodes} validation worlds per tier")
     for tier in tiers:
         rows = {k[1:]: n for k, n in summary.items() if k[0] == tier}

@@ -24,6 +24,8 @@ CASES = [
     ("terrain_vs_flat", ["--tier", "nosuch"], "unknown tier"),
     ("stuck_causes", ["--agent", "nosuch", "--tiers", "low-v2", "--episodes", "1"], "unknown agent"),
     ("stuck_causes", ["--agent", "astar", "--tiers", "low-v2", "--episodes", "1", "--no-stop"], "action_value"),
+    ("stuck_causes", ["--no-stop", "--stop-gate"], "exclude each other"),
+    ("stuck_causes", ["--tiers", "high-v1"], "v2 tier ids"),
 ]
 
 
