@@ -24,9 +24,10 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
-from mjnav.agents.contract import DiscretePolicy, lidar_points
+from mjnav.agents.contract import DiscretePolicy
 from mjnav.sim.geometry import wrap_angle
 from mjnav.tasks.spaces import FORWARD, LEFT, RIGHT, STOP
+from mjnav.tasks.wait_gate import STATIC_TOLERANCE, WAIT_CONE, WAIT_DISTANCE, mover_ahead, moving_hits
 from mjnav.sim.planning import StaticMap, shortest_path
 
 
@@ -42,7 +43,7 @@ class AStarConfig:
     """Start turning in place when the heading error exceeds this, rad."""
     turn_stop: float = 0.07
     """Stop turning once the heading error is below this, rad."""
-    static_tolerance: float = 0.2
+    static_tolerance: float = STATIC_TOLERANCE
     """A LiDAR hit this close to a static obstacle belongs to the static map, m."""
     blocked_lookahead: float = 2.0
     """Length of path ahead checked against moving-obstacle hits, m."""
@@ -52,9 +53,9 @@ class AStarConfig:
     """Radius stamped around each moving-obstacle hit when re-planning, m."""
     replan_interval: int = 5
     """Minimum control steps between re-plans."""
-    stop_distance: float = 0.7
+    stop_distance: float = WAIT_DISTANCE
     """Wait while a moving obstacle is closer than this inside the front cone, m."""
-    front_cone: float = math.radians(35)
+    front_cone: float = WAIT_CONE
     """Half-angle of the front cone, rad."""
     evade_distance: float = 0.9
     """A moving obstacle this close beside or behind makes the robot drive on if it can, m."""
@@ -125,20 +126,17 @@ class AStarAgent(DiscretePolicy):
                 self._path = np.asarray(goal, float)[None]
         self._since_replan += 1
 
-        moving = self._moving_hits(lidar, pose)
+        moving = moving_hits(lidar, pose, self._static_map, self._max_range, cfg.static_tolerance)
         if len(moving):
-            rel = moving - xy
-            dist = np.linalg.norm(rel, axis=1)
-            bearing = np.abs(np.array([wrap_angle(a - pose[2]) for a in np.arctan2(rel[:, 1], rel[:, 0])]))
             if self._path_blocked(xy, moving) and self._since_replan >= cfg.replan_interval:
                 self._since_replan = 0
                 path = self._plan(self._map_with_hits(moving), xy, goal)
                 if path is not None:
                     self._path = path
-            if np.any((dist < cfg.stop_distance) & (bearing < cfg.front_cone)):
+            if mover_ahead(moving, pose, cfg.stop_distance, cfg.front_cone):  # the wait test (tasks/wait_gate.py)
                 self._turning = False
                 return STOP
-            if np.any(dist < cfg.evade_distance) and self._front_clear(lidar):
+            if np.any(np.linalg.norm(moving - xy, axis=1) < cfg.evade_distance) and self._front_clear(lidar):
                 # A mover closing in from the side or behind: turning in place
                 # would leave the robot where it is, so drive on out of its way.
                 self._turning = False
@@ -164,15 +162,6 @@ class AStarAgent(DiscretePolicy):
         half = int(round(self.config.front_cone / (2 * math.pi) * n))
         front = np.concatenate([lidar[:half + 1], lidar[n - half:]])
         return bool(front.min() > self.config.front_clearance)
-
-    def _moving_hits(self, lidar, pose) -> np.ndarray:
-        """World points of LiDAR hits that are not on the static map."""
-        pts = lidar_points(lidar, pose, self._max_range)
-        if len(pts) == 0:
-            return pts
-        m = self._static_map
-        rows, cols = m.world_to_cells(pts)
-        return pts[m.clearance[rows, cols] > self.config.static_tolerance]
 
     def _path_blocked(self, xy, hits) -> bool:
         """Whether any hit lies within the margin of the next stretch of path."""

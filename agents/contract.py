@@ -35,7 +35,7 @@ import torch
 from tensordict.nn import TensorDictModuleBase
 
 from mjnav.errors import MjnavError
-from mjnav.sim.geometry import beam_angles, wrap_angle
+from mjnav.sim.geometry import beam_angles, lidar_points, wrap_angle
 from mjnav.tasks.perception import check_perception
 from mjnav.tasks.spaces import FORWARD, LEFT, N_ACTIONS, RIGHT, STATE_SIZE, STOP
 
@@ -54,15 +54,6 @@ def agent_observations(policy, agent: str = "policy") -> tuple[str, ...]:
         return check_perception(declared)
     except MjnavError as e:
         raise MjnavError(f"agent {agent!r} declares observations {declared!r}: {e}") from None
-
-
-def lidar_points(lidar: np.ndarray, pose: np.ndarray, max_range: float) -> np.ndarray:
-    """World-frame (x, y) of every beam that hit something short of ``max_range``."""
-    angles = beam_angles(len(lidar))
-    hit = lidar < max_range - 1e-6
-    a = angles[hit] + pose[2]
-    r = lidar[hit]
-    return np.stack([pose[0] + r * np.cos(a), pose[1] + r * np.sin(a)], axis=-1)
 
 
 class DiscretePolicy(TensorDictModuleBase):

@@ -11,7 +11,8 @@ optionally ``frame_stack`` (k > 1: the network reads the last k inputs
 concatenated, oldest first, as TorchRL's ``CatFrames`` builds them in training),
 ``observations`` (the optional blocks the network reads after the 12-value state,
 concatenated in that order by TorchRL's ``CatTensors`` into ``dqn_input``; none in
-the paper's agent) and ``dueling`` (a dueling head, Wang et al. 2016);
+the paper's agent; ``action_mask`` among them is not concatenated but masks the
+greedy argmax, see :func:`make_actor`) and ``dueling`` (a dueling head, Wang et al. 2016);
 ``agents/weights/dqn.json`` records which file serves which tier, and the
 command, seed and machine that trained it.
 """
@@ -31,7 +32,7 @@ from torchrl.modules import MLP, QValueActor
 from mjnav.agents.names import DQN_ROWS  # noqa: F401  (defined there, light, for the CLI's parsers)
 from mjnav.errors import MjnavError
 from mjnav.sim.tiers import get_tier, resolve_tier
-from mjnav.tasks.perception import Perception, check_perception
+from mjnav.tasks.perception import ACTION_MASK, Perception, check_perception, network_blocks
 from mjnav.tasks.spaces import N_ACTIONS, STATE_SIZE
 
 DQN_INPUT_KEY = "dqn_input"
@@ -58,19 +59,19 @@ def weights_manifest(version: str, row: str = "dqn") -> Path:
 
 def input_size(observations=()) -> int:
     """Entries of one network input: the 12-value state plus the declared blocks."""
-    shapes = Perception(get_tier("medium"), check_perception(observations)).shapes
+    shapes = Perception(get_tier("medium"), network_blocks(observations)).shapes
     return STATE_SIZE + sum(int(shape[0]) for shape in shapes.values())
 
 
 def input_key(observations=()) -> str:
     """``observation`` for the paper's state alone, else :data:`DQN_INPUT_KEY`."""
-    return DQN_INPUT_KEY if check_perception(observations) else "observation"
+    return DQN_INPUT_KEY if network_blocks(observations) else "observation"
 
 
 def make_input_transform(observations=()) -> "CatTensors | None":
     """TorchRL ``CatTensors`` that writes ``dqn_input``: the state, then each declared
-    block in canonical order (None when the network reads the state alone)."""
-    blocks = check_perception(observations)
+    block in canonical order but ``action_mask`` (None when the network reads the state alone)."""
+    blocks = network_blocks(observations)
     if not blocks:
         return None
     return CatTensors(in_keys=["observation", *blocks], out_key=DQN_INPUT_KEY, del_keys=False, sort=False)
@@ -103,10 +104,18 @@ def make_q_network(hidden=(128, 64, 32), frame_stack: int = 1, observations=(), 
     return MLP(in_features=in_features, out_features=N_ACTIONS, num_cells=list(hidden), activation_class=nn.ReLU)
 
 
+def action_mask_key(observations=()) -> "str | None":
+    """``action_mask`` when the agent declares that block (its actions are masked), else None."""
+    return ACTION_MASK if ACTION_MASK in check_perception(observations) else None
+
+
 def make_actor(q_network: nn.Module, observations=()) -> QValueActor:
     """Greedy ``QValueActor`` reading ``observation`` (or ``dqn_input``, the state and the
-    declared blocks) and writing an integer ``action``."""
-    return QValueActor(q_network, in_keys=[input_key(observations)], spec=Categorical(N_ACTIONS, dtype=torch.int64))
+    declared blocks) and writing an integer ``action``; with ``action_mask`` declared, the
+    argmax (and the ``chosen_action_value`` a bootstrap target reads) runs over the
+    allowed actions only (TorchRL's ``action_mask_key``)."""
+    return QValueActor(q_network, in_keys=[input_key(observations)], spec=Categorical(N_ACTIONS, dtype=torch.int64),
+                       action_mask_key=action_mask_key(observations))
 
 
 class FrameStackPolicy(TensorDictModuleBase):
@@ -169,7 +178,11 @@ class DeclaredObservationPolicy(TensorDictModuleBase):
 
     def forward(self, tensordict):
         """Concatenate the declared blocks into ``dqn_input`` and act."""
-        return self.inner(self.concat(tensordict))
+        if ACTION_MASK in self.observations:
+            mask = tensordict.get(ACTION_MASK)
+            if mask.dtype != torch.bool:  # a float 0/1 block (Gymnasium, a hand-built TensorDict)
+                tensordict.set(ACTION_MASK, mask > 0.5)
+        return self.inner(tensordict if self.concat is None else self.concat(tensordict))
 
 
 def with_frame_stack(actor: QValueActor, frame_stack: int, observations=()):
@@ -243,7 +256,7 @@ def load_policy(tier: str, row: str = "dqn") -> QValueActor:
     return policy_from_weights(WEIGHTS_DIR / name)
 
 
-__all__ = ["DQN_INPUT_KEY", "DQN_ROWS", "WEIGHTS_DIR", "WEIGHTS_FORMAT", "WEIGHTS_MANIFEST", "weights_manifest",
+__all__ = ["DQN_INPUT_KEY", "action_mask_key", "DQN_ROWS", "WEIGHTS_DIR", "WEIGHTS_FORMAT", "WEIGHTS_MANIFEST", "weights_manifest",
            "DeclaredObservationPolicy", "DuelingQNetwork", "FrameStackPolicy", "input_key", "input_size", "load_policy",
            "make_actor", "make_input_transform", "make_policy", "make_q_network", "policy_from_weights", "q_network_of",
            "with_frame_stack"]

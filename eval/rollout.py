@@ -22,7 +22,7 @@ from mjnav.agents.registry import load_agent
 from mjnav.errors import MjnavError
 from mjnav.eval.agent_clock import DEFAULT_AGENT_STEP_TIMEOUT_S, AgentClock, AgentStepTimeout
 from mjnav.eval.records import PHYSICS_STATS, EpisodeRecord
-from mjnav.tasks.perception import PERCEPTION_OPTIONS
+from mjnav.tasks.perception import ACTION_MASK, PERCEPTION_OPTIONS
 from mjnav.tasks.spaces import N_ACTIONS
 
 MAX_AGENT_STEP_TIMEOUT_S = 86400.0
@@ -41,7 +41,8 @@ def observation_tensordict(observation: dict) -> TensorDict:
 
     Keys: ``observation`` (the 12-value state), ``lidar``, ``pose``, ``goal``, and
     every optional block the observation has (an environment built with
-    ``perception=(...)``, see :data:`OPTIONAL_OBSERVATION_KEYS`), all float32.
+    ``perception=(...)``, see :data:`OPTIONAL_OBSERVATION_KEYS`), all float32 but
+    ``action_mask``, which is bool (as TorchRL's ``action_mask_key`` reads it).
     """
     td = {
         "observation": torch.as_tensor(np.asarray(observation["state"], np.float32)),
@@ -51,7 +52,8 @@ def observation_tensordict(observation: dict) -> TensorDict:
     }
     for key in OPTIONAL_OBSERVATION_KEYS:
         if key in observation:
-            td[key] = torch.as_tensor(np.asarray(observation[key], np.float32))
+            td[key] = torch.as_tensor(np.asarray(observation[key], np.float32) if key != ACTION_MASK
+                                      else np.asarray(observation[key]) > 0.5)
     return TensorDict(td, batch_size=[])
 
 

@@ -20,7 +20,8 @@ left and right only: where its Q-values pick ``stop``, it takes the next best ac
 It asks whether a network's stuck endings spent on ``stop`` are a greedy trap (stopped
 in a still scene, it sees the same observation again and stops again). ``--stop-gate``
 allows ``stop`` only where A* would take it: a LiDAR hit off the static map (a moving
-object, by A*'s own test) within A*'s stop distance inside its front cone.
+object, by A*'s own test) within A*'s stop distance inside its front cone, the
+``action_mask`` block's test (``mjnav/tasks/wait_gate.py``).
 """
 
 from __future__ import annotations
@@ -63,20 +64,13 @@ class _Recorder:
 
 
 def _astar_would_stop(env) -> bool:
-    # A*'s wait test (agents/astar.py) on what it is given: the scan, the pose, the static map.
-    from mjnav.agents.astar import AStarConfig
-    from mjnav.agents.contract import lidar_points
-    from mjnav.sim.geometry import wrap_angle
+    # A*'s wait test (mjnav/tasks/wait_gate.py, the A* agent's own) on what A* is given.
+    from mjnav.tasks.spaces import STOP
+    from mjnav.tasks.wait_gate import action_mask
 
-    cfg, task = AStarConfig(), env.task
-    pose, sm = np.asarray(task._obs["pose"], float), task.world.static_map
-    pts = lidar_points(np.asarray(task._obs["lidar"], float), pose, task.spec.lidar.max_range)
-    if len(pts) == 0:
-        return False
-    rows, cols = sm.world_to_cells(pts)
-    rel = pts[sm.clearance[rows, cols] > cfg.static_tolerance] - pose[:2]
-    bearing = np.abs([wrap_angle(a - pose[2]) for a in np.arctan2(rel[:, 1], rel[:, 0])])
-    return bool(np.any((np.linalg.norm(rel, axis=1) < cfg.stop_distance) & (bearing < cfg.front_cone)))
+    task = env.task
+    return bool(action_mask(task._obs["lidar"], task._obs["pose"], task.world.static_map,
+                            task.spec.lidar.max_range)[STOP])
 
 
 def _finite(value) -> "float | None":

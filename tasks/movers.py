@@ -41,6 +41,7 @@ import math
 import numpy as np
 
 from mjnav.sim.geometry import beam_angles
+from mjnav.tasks.wait_gate import STATIC_TOLERANCE  # A*'s own tolerance
 
 MOVER_SLOTS = 3
 """Tracks the block reports, nearest first (mjnav choice)."""
@@ -48,8 +49,6 @@ MOVER_FIELDS = 5
 """Values per slot: present, ahead, left, v_ahead, v_left."""
 MOVERS_SIZE = MOVER_SLOTS * MOVER_FIELDS
 """Entries of the ``movers`` block."""
-STATIC_TOLERANCE = 0.2
-"""A hit this close (m) to a static obstacle belongs to the static map (A*'s ``static_tolerance``)."""
 CLUSTER_GAP = 0.3
 """Consecutive hits farther apart than this (m) start a new cluster (mjnav choice)."""
 CLUSTER_WIDTH = 1.0

@@ -50,6 +50,13 @@ Agents that should perceive the terrain ask for extra blocks by name:
                             (``mjnav.tasks.subgoal``).
 ``geodesic``  float32 (1,)  the geodesic distance to the goal (m, cost-weighted on v2) over
                             that map: what potential-based reward shaping reads.
+``action_mask`` float32 (4,) 1 for each action allowed now: forward, left and right always; ``stop``
+                            only where the A* agent would wait, a moving obstacle (a LiDAR hit off
+                            the static map) within 0.7 m inside the 35-degree front cone
+                            (``mjnav.tasks.wait_gate``). Not a network input: a DQN that declares
+                            it takes its argmax, its exploration and its bootstrap target's max over
+                            the allowed actions (as TorchRL's ``action_mask_key``). The TorchRL env
+                            and ``run_episode`` hand it over as bool.
 ``pose``, ``goal``  float32 (3,), (2,)  the robot's x, y, yaw and the goal's x, y: what the
                             A* agent reads (the task's ``pose`` and ``goal`` observations).
 
@@ -73,12 +80,15 @@ from mjnav.tasks.local_map import LOCAL_MAP_SIZE, LocalMap, heading_points
 from mjnav.tasks.movers import MOVERS_SIZE, MoverTracker
 from mjnav.tasks.spaces import N_ACTIONS
 from mjnav.tasks.subgoal import GEODESIC_LIMIT, SUBGOAL_SIZE, SubgoalGuide
+from mjnav.tasks.wait_gate import action_mask
 
 PERCEPTION_OPTIONS = ("proprio", "elevation", "scan_pooled", "prev_action", "subgoal", "geodesic", "pose", "goal",
-                      "scan_rate", "movers", "local_map")
+                      "scan_rate", "movers", "local_map", "action_mask")
 """The optional observation blocks, by name, in the order a network input concatenates them
 (``scan_rate``, ``movers`` and ``local_map`` came last, so earlier weights files keep their
-input layout)."""
+input layout; ``action_mask`` is never concatenated)."""
+ACTION_MASK = "action_mask"
+"""The block that masks actions instead of feeding the network (see :func:`network_blocks`)."""
 PROPRIO_SIZE = 6
 """Entries of the ``proprio`` block."""
 ELEVATION_GRID = 11
@@ -131,6 +141,11 @@ def check_perception(options) -> tuple[str, ...]:
     return tuple(name for name in PERCEPTION_OPTIONS if name in requested)
 
 
+def network_blocks(options) -> tuple[str, ...]:
+    """The requested blocks a network input concatenates: all but ``action_mask``."""
+    return tuple(name for name in check_perception(options) if name != ACTION_MASK)
+
+
 class Perception:
     """Computes the requested blocks from the robot's state and the episode's world."""
 
@@ -169,6 +184,9 @@ class Perception:
             self.shapes["local_map"] = (LOCAL_MAP_SIZE,)
             self.bounds["local_map"] = (0.0, 1.0)
             self._local_map = LocalMap()
+        if ACTION_MASK in self.options:
+            self.shapes[ACTION_MASK] = (N_ACTIONS,)
+            self.bounds[ACTION_MASK] = (0.0, 1.0)
         if "prev_action" in self.options:
             self.shapes["prev_action"] = (N_ACTIONS,)
             self.bounds["prev_action"] = (0.0, 1.0)
@@ -228,6 +246,9 @@ class Perception:
             out["movers"] = self._tracker.update(scan, float(chassis_xpos[0]), float(chassis_xpos[1]), yaw)
         if self._local_map is not None:
             out["local_map"] = self._local_map.observe(float(chassis_xpos[0]), float(chassis_xpos[1]), yaw)
+        if ACTION_MASK in self.options:
+            out[ACTION_MASK] = action_mask(scan, (chassis_xpos[0], chassis_xpos[1], yaw), world.static_map,
+                                           spec.lidar.max_range)
         if "prev_action" in self.options:
             one_hot = np.zeros(N_ACTIONS, np.float32)
             one_hot[prev_action] = 1.0

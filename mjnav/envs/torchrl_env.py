@@ -30,6 +30,8 @@ batched like ``observation``; see ``mjnav.tasks.perception``:
   proprio              float32 (6,)    roll, pitch, their rates, wheel speeds (normalised)
   elevation            float32 (121,)  11 x 11 terrain heights around the robot,
                                        relative to the chassis, m
+  action_mask          bool    (4,)    the actions allowed now (``stop`` only where
+                                       A* would wait), for TorchRL's ``action_mask_key``
 """
 
 from __future__ import annotations
@@ -40,12 +42,12 @@ from typing import Any, Sequence
 import numpy as np
 import torch
 from tensordict import TensorDict, TensorDictBase
-from torchrl.data import Bounded, Categorical, Composite, Unbounded
+from torchrl.data import Binary, Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
 from mjnav.envs.dm import check_seed, make_env
 from mjnav.errors import MjnavError
-from mjnav.tasks.perception import Perception, check_perception
+from mjnav.tasks.perception import ACTION_MASK, Perception, check_perception
 from mjnav.tasks.spaces import N_ACTIONS, OUTCOME_FLAGS, REWARD_TERMS, STATE_SIZE
 
 
@@ -106,7 +108,9 @@ class NavigationEnv(EnvBase):
             reward_terms=Composite({name: scalar() for name in REWARD_TERMS}, shape=bs),
             path_length=scalar(), shortest_path_length=scalar(), still_steps=scalar(),
             **{key: Bounded(*block_bounds[key], shape=(*bs, *shape), dtype=torch.float32)
-               for key, shape in self._block_shapes.items()},
+               for key, shape in self._block_shapes.items() if key != ACTION_MASK},
+            **({ACTION_MASK: Binary(n=N_ACTIONS, shape=(*bs, N_ACTIONS), dtype=torch.bool)}
+               if ACTION_MASK in self._block_shapes else {}),
             shape=bs,
         )
         self.action_spec = Categorical(N_ACTIONS, shape=bs, dtype=torch.int64)
@@ -180,7 +184,7 @@ class NavigationEnv(EnvBase):
                                        batch_size=shape),
             "path_length": lengths[..., 0:1], "shortest_path_length": lengths[..., 1:2],
             "still_steps": lengths[..., 2:3],
-            **{key: t(buffer) for key, buffer in self._blocks.items()},
+            **{key: t(buffer) if key != ACTION_MASK else t(buffer > 0.5) for key, buffer in self._blocks.items()},
             "done": done[..., 0:1], "terminated": done[..., 1:2], "truncated": done[..., 2:3],
         }
         if with_reward:

@@ -35,7 +35,7 @@ from torchrl.modules import EGreedyModule, QValueActor
 from torchrl.objectives import DQNLoss, HardUpdate, SoftUpdate
 from torchrl.objectives.utils import TargetNetUpdater
 
-from mjnav.agents.dqn import input_key, make_actor, make_input_transform, make_q_network
+from mjnav.agents.dqn import action_mask_key, input_key, make_actor, make_input_transform, make_q_network
 from mjnav.envs.torchrl_env import NavigationEnv, make_torchrl_env
 from mjnav.errors import MjnavError
 from mjnav.tasks.perception import check_perception
@@ -51,9 +51,12 @@ def buffer_keys(cfg: DQNConfig) -> tuple:
     """Keys the learner needs: the network's input (``observation``, or ``dqn_input`` with
     declared blocks), the action, and the next input, reward and done flags. The
     360-beam scan and the bookkeeping keys stay out of the replay buffer (they would
-    make 50k transitions ~150 MB instead of ~6 MB)."""
+    make 50k transitions ~150 MB instead of ~6 MB). With ``action_mask`` declared, the
+    mask and the next step's mask too: the loss's greedy target reads the latter."""
     key = input_key(cfg.observations)
-    return (key, "action", ("next", key), ("next", "reward"), *DONE_KEYS)
+    mask = action_mask_key(cfg.observations)
+    masks = (mask, ("next", mask)) if mask else ()  # the allowed actions now and at the bootstrap
+    return (key, "action", ("next", key), ("next", "reward"), *DONE_KEYS, *masks)
 
 
 def env_blocks(cfg: DQNConfig) -> tuple[str, ...]:
@@ -150,9 +153,11 @@ def action_spec() -> Categorical:
 
 
 def make_exploration(cfg: DQNConfig) -> EGreedyModule:
-    """``EGreedyModule`` over the task's actions; the loop sets its ``eps`` once per
-    finished episode (paper Table 1 schedule), so its own annealing is unused."""
-    return EGreedyModule(action_spec(), eps_init=cfg.eps_init, eps_end=cfg.eps_end)
+    """``EGreedyModule`` over the task's actions (the allowed ones, with ``action_mask``
+    declared); the loop sets its ``eps`` once per finished episode (paper Table 1
+    schedule), so its own annealing is unused."""
+    return EGreedyModule(action_spec(), eps_init=cfg.eps_init, eps_end=cfg.eps_end,
+                         action_mask_key=action_mask_key(cfg.observations))
 
 
 def make_timed_policy(actor: QValueActor, exploration: EGreedyModule) -> TensorDictSequential:

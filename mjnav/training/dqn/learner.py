@@ -143,11 +143,16 @@ def large_margin_loss(loss: DQNLoss, batch: TensorDictBase, margin: float) -> to
     """DQfD's supervised loss (Hester et al. 2018, Eq. 2) averaged over the batch's
     ``demo`` samples: ``max_a [Q(s, a) + l(a_E, a)] - Q(s, a_E)`` with ``l = margin`` for
     every action but the demonstrated ``a_E`` (0 for it), from the online network.
-    It is zero when the demonstrated action's value leads every other by the margin."""
+    It is zero when the demonstrated action's value leads every other by the margin.
+    With an action mask (the actor's ``action_mask_key``), the max runs over the
+    allowed actions only, as the greedy policy's argmax does."""
     td = batch.select(*loss.value_network.in_keys).clone(False)
     with loss.value_network_params.to_module(loss.value_network, preserve_module_state=False):
         loss.value_network(td)
     q = td.get(loss.tensor_keys.action_value)
+    mask_key = loss.value_network[-1].action_mask_key  # QValueActor = (Q-network, QValueModule)
+    if mask_key is not None:
+        q = torch.where(batch.get(mask_key), q, torch.finfo(q.dtype).min)
     action = batch.get(loss.tensor_keys.action).reshape(-1, 1)
     margins = torch.full_like(q, float(margin)).scatter(-1, action, 0.0)
     per_sample = (q + margins).max(dim=-1).values - q.gather(-1, action).squeeze(-1)
