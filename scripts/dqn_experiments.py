@@ -122,6 +122,12 @@ PIECES = {
     # occupied within the footprint: it drove onto ground A*'s map marks untraversable.
     "v2pd-map-wide": [*_V2PD, *_ALL_FOUR, "--observations", "proprio", "elevation", "scan_pooled", "prev_action",
                       "subgoal", "local_map", "--hidden", "256", "256"],
+    # v2pd-map-wide with the action_mask block: stop is allowed only where A* would wait (a moving
+    # object the LiDAR sees within 0.7 m ahead), in the greedy argmax, the exploration and the
+    # bootstrap target's max. On validation most of v2pd-map-wide's stuck endings were spent on
+    # stop on flat ground (6 / 14 / 10 per seed); the same gate at evaluation alone cut them.
+    "v2pd-gate-wide": [*_V2PD, *_ALL_FOUR, "--observations", "proprio", "elevation", "scan_pooled", "prev_action",
+                       "subgoal", "local_map", "action_mask", "--hidden", "256", "256"],
     "combo": ["--double-dqn", "true", "--loss-function", "smooth_l1", "--grad-clip", "10", "--n-steps", "3",
               "--reward-scale", "0.01", "--frame-stack", "4"],
 }

@@ -104,6 +104,16 @@ def test_the_map_family_is_v2pd_all_wide_with_the_local_map_block():
     assert same == {k: v for k, v in wide.to_dict().items() if k != "observations"}
 
 
+def test_the_gate_family_is_v2pd_map_wide_with_the_action_mask():
+    mapped = _dqn_config(build_parser().parse_args(["train", "--agent", "dqn",
+                                                    *EXPERIMENTS.flags_of("v2pd-map-wide-s0")]))
+    gated = _dqn_config(build_parser().parse_args(["train", "--agent", "dqn",
+                                                   *EXPERIMENTS.flags_of("v2pd-gate-wide-s0")]))
+    assert gated.observations == (*mapped.observations, "action_mask")
+    same = {k: v for k, v in gated.to_dict().items() if k != "observations"}
+    assert same == {k: v for k, v in mapped.to_dict().items() if k != "observations"}
+
+
 def test_archive_and_restore_carry_a_run_to_a_new_checkout(tmp_path):
     """What a lost run folder leaves: the archive (committed) brings it back, resumable."""
     from mjnav.training.dqn import DQNConfig, train
