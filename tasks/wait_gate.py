@@ -49,7 +49,7 @@ def mover_ahead(moving: np.ndarray, pose: np.ndarray, distance: float = WAIT_DIS
         return False
     rel = moving - pose[:2]
     dist = np.linalg.norm(rel, axis=1)
-    bearing = np.abs(np.array([wrap_angle(a - pose[2]) for a in np.arctan2(rel[:, 1], rel[:, 0])]))
+    bearing = np.abs(wrap_angle(np.arctan2(rel[:, 1], rel[:, 0]) - pose[2]))
     return bool(np.any((dist < distance) & (bearing < cone)))
 
 

@@ -17,6 +17,7 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 CASES = [
     ("block_cost", ["--tier", "nosuch"], "unknown tier"),
     ("block_cost", ["--block", "nosuch"], "unknown block"),
+    ("block_cost", ["--steps", "5"], "at least 10"),
     ("ray_culling_ab", ["--tier", "nosuch"], "unknown tier"),
     ("world_generation_ab", ["--tiers", "nosuch", "--seeds", "1", "--repeats", "1"], "unknown tier"),
     ("world_generation_ab", ["--baseline", "no-such-revision", "--seeds", "1", "--repeats", "1"], "--baseline"),
